@@ -11,18 +11,33 @@ def _run(args):
     from .backend import init
 
     init(arch=args.arch, fp64={"auto": None, "f64": True, "f32": False}[args.precision])
-    kw = dict(dim=args.dim, variant=args.variant)
-    if args.dx is not None:
-        kw["dx"] = args.dx
-    if args.t_end is not None:
-        kw["t_end"] = args.t_end
-    scene = scenes.get(args.scene, **kw)
     from .simulation import Simulation
 
-    sim = Simulation(scene)
-    print(f"[taisph] {scene.name}: {sim.n:,} particles ({sim.data.n_fluid:,} fluid), dx = {scene.dx:g} m, "
-          f"{scene.numerics.variant}, to t = {scene.t_end:g} s -> {args.out}", file=sys.stderr)
-    sim.run(out=args.out, progress=not args.quiet)
+    if args.resume is not None:
+        if args.scene is not None or args.out is not None:
+            raise ValueError("--resume RUN.h5 continues that run in place: give no scene name and no --out")
+        sim = Simulation.resume(args.resume)
+        scene, out = sim.scene, args.resume
+        t_end = scene.t_end if args.t_end is None else args.t_end
+        print(f"[taisph] resuming {out} at t = {sim.t:.4f} s (step {sim.step_count}), to t = {t_end:g} s",
+              file=sys.stderr)
+    else:
+        if args.scene is None or args.out is None:
+            raise ValueError("give a scene name and --out RUN.h5 (or --resume RUN.h5)")
+        kw = dict(dim=args.dim, variant=args.variant)
+        if args.dx is not None:
+            kw["dx"] = args.dx
+        if args.t_end is not None:
+            kw["t_end"] = args.t_end
+        scene = scenes.get(args.scene, **kw)
+        t_end, out = scene.t_end, args.out
+        sim = Simulation(scene)
+        print(f"[taisph] {scene.name}: {sim.n:,} particles ({sim.data.n_fluid:,} fluid), dx = {scene.dx:g} m, "
+              f"{scene.numerics.variant}, to t = {scene.t_end:g} s -> {out}", file=sys.stderr)
+    every = args.snapshot_every
+    if every is None and args.resume is None:
+        every = scene.t_end / 20
+    sim.run(t_end, out=out, progress=not args.quiet, snapshot_every=every, resume=args.resume is not None)
     return 0
 
 
@@ -45,14 +60,18 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m taisph", description="taisph: projection ISPH wave flume")
     sub = ap.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="run a named scene and write a run file")
-    r.add_argument("scene", choices=list(scenes.SCENES))
+    r.add_argument("scene", nargs="?", choices=list(scenes.SCENES))
     r.add_argument("--dim", type=int, choices=(2, 3), default=2)
     r.add_argument("--dx", type=float, default=None, help="particle spacing (m)")
     r.add_argument("--t-end", type=float, default=None, help="simulated time (s)")
     r.add_argument("--variant", choices=("standard", "corrected"), default="corrected")
     r.add_argument("--arch", choices=("auto", "cpu", "cuda"), default="auto")
     r.add_argument("--precision", choices=("auto", "f64", "f32"), default="auto")
-    r.add_argument("--out", required=True, help="run file to write (HDF5)")
+    r.add_argument("--out", default=None, help="run file to write (HDF5)")
+    r.add_argument("--snapshot-every", type=float, default=None,
+                   help="interval (s) of particle snapshots, which are also restart points (default t_end/20)")
+    r.add_argument("--resume", default=None, metavar="RUN.h5",
+                   help="continue RUN.h5 in place from its last snapshot")
     r.add_argument("--quiet", action="store_true", help="no progress lines")
     r.set_defaults(func=_run)
     s = sub.add_parser("scenes", help="list the named scenes")

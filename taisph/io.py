@@ -2,19 +2,27 @@
 
 Layout (all SI):
     /                 attrs: format, taisph_version, arch, precision, variant, scene (JSON), status
-                      ("running", "complete" or "error"), error (message, if any), created
+                      ("running", "complete" or "error"), error (message, if any), created,
+                      snapshot_every (s, NaN: no snapshots)
     /steps/<column>   one row per step: step, t, dt, cg_iters, cg_residual, n_unknown, max_speed,
                       L_fallbacks, pair_fallbacks, rebuilds, wall_neighbour, wall_operators, wall_pressure, wall_step
     /probes/t         s, sample times (one per step)
     /probes/<name>    Pa, one series per pressure probe
     /gauges/<name>    m, free-surface elevation at each wave gauge (sampled with the probes, same times)
+    /snapshots/t      s, snapshot times (a snapshot counts once its time is written: it is written last)
+    /snapshots/step   step number of each snapshot
+    /snapshots/u_max  m/s, the maximum speed that sets the next time step (restart state)
+    /snapshots/<f>    particle fields, one row per snapshot, in generation order, gzip-compressed:
+                      x (S, N, dim) m, v (S, N, dim) m/s, p (S, N) Pa, rho (S, N) kg/m^3
+    /snapshots/kind   the particle kinds (N,), in generation order (they do not change)
     /final/<field>    the particle state at the end, in generation order: x, v, p, rho, kind
 Datasets are chunked and extendible and the file is flushed every `flush_every` steps, so a run that is killed
-keeps everything up to its last flush.
+keeps everything up to its last flush. Snapshots are full-precision restart points (`--resume`).
 """
 from __future__ import annotations
 
 import datetime as _dt
+import os
 from dataclasses import dataclass, field
 
 import h5py
@@ -24,6 +32,7 @@ from . import __version__
 from .scene import Scene
 
 FORMAT = "taisph-run-1"
+SNAPSHOT_FIELDS = ("x", "v", "p", "rho")
 STEP_COLUMNS = {
     "step": np.int64, "t": np.float64, "dt": np.float64, "cg_iters": np.int32, "cg_residual": np.float64,
     "n_unknown": np.int64, "max_speed": np.float64, "L_fallbacks": np.int64, "pair_fallbacks": np.int64,
@@ -34,8 +43,23 @@ CHUNK = 1024
 
 
 class RunWriter:
-    def __init__(self, path, scene: Scene, backend: dict, probe_names, gauge_names=(), *, flush_every: int = 50):
+    def __init__(self, path, scene: Scene, backend: dict, probe_names, gauge_names=(), *, flush_every: int = 50,
+                 kinds=None, float_dtype=np.float64, resume: bool = False, snapshot_every: float | None = None):
         self.path = str(path)
+        self.flush_every = int(flush_every)
+        self._rows: list[dict] = []
+        self._probe_rows: list[np.ndarray] = []
+        self.probe_names = list(probe_names)
+        self.gauge_names = list(gauge_names)
+        if resume:
+            self.f = h5py.File(self.path, "a", libver="latest")
+            self.f.attrs["status"] = "running"
+            if "error" in self.f.attrs:
+                del self.f.attrs["error"]
+            if "final" in self.f:
+                del self.f["final"]
+            self.f.swmr_mode = True
+            return
         self.f = h5py.File(self.path, "w", libver="latest")
         a = self.f.attrs
         a["format"] = FORMAT
@@ -45,6 +69,7 @@ class RunWriter:
         a["variant"] = scene.numerics.variant
         a["scene"] = scene.to_json()
         a["status"] = "running"
+        a["snapshot_every"] = np.nan if snapshot_every is None else float(snapshot_every)
         a["created"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
         steps = self.f.create_group("steps")
         for name, dtype in STEP_COLUMNS.items():
@@ -54,13 +79,36 @@ class RunWriter:
         for name in ["t"] + self.probe_names:
             probes.create_dataset(name, shape=(0,), maxshape=(None,), chunks=(CHUNK,), dtype=np.float64)
         gauges = self.f.create_group("gauges")
-        self.gauge_names = list(gauge_names)
         for name in self.gauge_names:
             gauges.create_dataset(name, shape=(0,), maxshape=(None,), chunks=(CHUNK,), dtype=np.float64)
+        snaps = self.f.create_group("snapshots")
+        n, dim = (0 if kinds is None else len(kinds)), scene.dim
+        snaps.create_dataset("kind", data=np.zeros(0, np.int8) if kinds is None else np.asarray(kinds, np.int8))
+        for name, dtype in (("t", np.float64), ("step", np.int64), ("u_max", np.float64)):
+            snaps.create_dataset(name, shape=(0,), maxshape=(None,), chunks=(64,), dtype=dtype)
+        for name in SNAPSHOT_FIELDS:
+            tail = (max(n, 1), dim) if name in ("x", "v") else (max(n, 1),)
+            snaps.create_dataset(name, shape=(0,) + tail, maxshape=(None,) + tail, chunks=(1,) + tail,
+                                 dtype=float_dtype, compression="gzip", compression_opts=4, shuffle=True)
         self.f.swmr_mode = True
-        self.flush_every = int(flush_every)
-        self._rows: list[dict] = []
-        self._probe_rows: list[np.ndarray] = []
+
+    def add_snapshot(self, t: float, step: int, u_max: float, fields: dict):
+        """Append a snapshot (fields in generation order). Everything of the step is flushed first; the time
+        is written last, so a run killed mid-write leaves the earlier snapshots complete."""
+        self.flush()
+        g = self.f["snapshots"]
+        k = g["t"].shape[0]
+        for name in SNAPSHOT_FIELDS:
+            ds = g[name]
+            ds.resize((k + 1,) + ds.shape[1:])
+            ds[k] = fields[name]
+        for name, value in (("step", step), ("u_max", u_max)):
+            g[name].resize((k + 1,))
+            g[name][k] = value
+        self.f.flush()
+        g["t"].resize((k + 1,))
+        g["t"][k] = t
+        self.f.flush()
 
     def add_step(self, stats: dict, t_probe: float, probe_values, gauge_values=()):
         self._rows.append(stats)
@@ -105,7 +153,8 @@ class RunWriter:
 
 @dataclass
 class Run:
-    """A run file read back: attributes, the scene, per-step statistics and probe series as numpy arrays."""
+    """A run file read back: attributes, the scene, per-step statistics and probe series as numpy arrays.
+    Snapshots are read one at a time with `read_snapshot` (a run's snapshots can be larger than memory)."""
 
     attrs: dict
     scene: Scene
@@ -113,27 +162,128 @@ class Run:
     probes: dict = field(default_factory=dict)
     gauges: dict = field(default_factory=dict)
     final: dict = field(default_factory=dict)
+    snapshot_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    snapshot_step: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    path: str = ""
 
     @property
     def t(self) -> np.ndarray:
         return self.probes["t"]
 
+    def snapshot(self, index: int | None = None, *, time: float | None = None) -> dict:
+        return read_snapshot(self.path, index, time=time)
+
+
+def _open(path):
+    try:
+        f = h5py.File(path, "r", libver="latest", swmr=True)
+    except (OSError, FileNotFoundError) as e:
+        raise ValueError(f"{path} is not a readable HDF5 run file ({e})") from None
+    if f.attrs.get("format") != FORMAT:
+        fmt = f.attrs.get("format")
+        f.close()
+        raise ValueError(f"{path} is not a taisph run file (format attribute {fmt!r}, expected {FORMAT!r})")
+    return f
+
+
+def _series(group, names=None) -> dict:
+    """Datasets of a group cut to their common length (a run killed mid-flush can leave them uneven)."""
+    names = list(group) if names is None else names
+    arrays = {k: group[k][()] for k in names}
+    n = min((len(a) for a in arrays.values()), default=0)
+    return {k: a[:n] for k, a in arrays.items()}
+
+
+def _snapshot_count(g) -> int:
+    return min([g["t"].shape[0], g["step"].shape[0], g["u_max"].shape[0]]
+               + [g[name].shape[0] for name in SNAPSHOT_FIELDS])
+
 
 def read_run(path) -> Run:
     """Read a run file (also one still being written, through SWMR). Raises ValueError for a file that is not
     a taisph run file."""
-    try:
-        f = h5py.File(path, "r", libver="latest", swmr=True)
-    except OSError as e:
-        raise ValueError(f"{path} is not a readable HDF5 run file ({e})") from None
+    f = _open(path)
     with f:
-        if f.attrs.get("format") != FORMAT:
-            raise ValueError(f"{path} is not a taisph run file (format attribute {f.attrs.get('format')!r}, "
-                             f"expected {FORMAT!r})")
         attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
         scene = Scene.from_json(attrs["scene"])
-        steps = {k: f["steps"][k][()] for k in f["steps"]}
-        probes = {k: f["probes"][k][()] for k in f["probes"]}
-        gauges = {k: f["gauges"][k][()] for k in f["gauges"]} if "gauges" in f else {}
+        steps = _series(f["steps"])
+        probes = _series(f["probes"])
+        gauges = _series(f["gauges"]) if "gauges" in f else {}
         final = {k: f["final"][k][()] for k in f["final"]} if "final" in f else {}
-    return Run(attrs=attrs, scene=scene, steps=steps, probes=probes, gauges=gauges, final=final)
+        snap_t, snap_step = np.zeros(0), np.zeros(0, np.int64)
+        if "snapshots" in f:
+            g = f["snapshots"]
+            k = _snapshot_count(g)
+            snap_t, snap_step = g["t"][:k], g["step"][:k]
+    return Run(attrs=attrs, scene=scene, steps=steps, probes=probes, gauges=gauges, final=final,
+               snapshot_t=snap_t, snapshot_step=snap_step, path=str(path))
+
+
+def read_snapshot(path, index: int | None = None, *, time: float | None = None) -> dict:
+    """One particle snapshot: t, step, u_max and x, v, p, rho, kind (generation order). `index` counts from 0
+    (negative from the end; default the last); `time` picks the snapshot nearest that time."""
+    f = _open(path)
+    with f:
+        if "snapshots" not in f or _snapshot_count(f["snapshots"]) == 0:
+            raise ValueError(f"{path} holds no particle snapshots (run with a snapshot interval)")
+        g = f["snapshots"]
+        k = _snapshot_count(g)
+        times = g["t"][:k]
+        if time is not None:
+            if index is not None:
+                raise ValueError("give a snapshot index or a time, not both")
+            if not (times[0] - 1e-9 <= time <= times[-1] + 1e-9):
+                raise ValueError(f"time {time} s is outside the snapshots' span {times[0]:g}-{times[-1]:g} s "
+                                 f"of {path}")
+            index = int(np.argmin(np.abs(times - time)))
+        index = -1 if index is None else int(index)
+        if not -k <= index < k:
+            raise ValueError(f"snapshot index {index} is out of range: {path} holds {k} snapshots")
+        index %= k
+        out = {name: g[name][index] for name in SNAPSHOT_FIELDS}
+        out.update(t=float(times[index]), step=int(g["step"][index]), u_max=float(g["u_max"][index]),
+                   kind=g["kind"][()], index=index)
+    return out
+
+
+def prepare_resume(path) -> tuple[Scene, dict, dict]:
+    """Cut a run file back to its last complete snapshot so that a run can continue from it in place.
+    Returns the scene, the snapshot (as read_snapshot) and the file's attributes."""
+    run = read_run(path)
+    if len(run.snapshot_t) == 0:
+        raise ValueError(f"{path} has no checkpoint to resume from: it was written without snapshots")
+    snap = read_snapshot(path, -1)
+    # A run killed while writing leaves the file marked as open for SWMR writing, and HDF5 then refuses to open
+    # it for writing again (h5clear would clear the mark). Readers can open it, so copy what it holds up to the
+    # checkpoint into a fresh file beside it and swap that in.
+    tmp = f"{path}.resume-tmp"
+    try:
+        _copy_to_checkpoint(path, tmp, run, snap)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+    os.replace(tmp, path)
+    return run.scene, snap, run.attrs
+
+
+def _copy_to_checkpoint(path, tmp, run, snap):
+    with _open(path) as src, h5py.File(tmp, "w", libver="latest") as dst:
+        for k, v in src.attrs.items():
+            dst.attrs[k] = v
+        for name in src:
+            if name != "final":
+                src.copy(src[name], dst, name=name)
+        keep = int(np.count_nonzero(dst["steps"]["step"][: len(run.steps["step"])] <= snap["step"]))
+        if keep != snap["step"]:
+            raise ValueError(f"{path} is damaged: its step series has {keep} rows up to the checkpoint at step "
+                             f"{snap['step']}")
+        for group in ("steps", "probes", "gauges"):
+            for ds in dst[group].values():
+                if ds.shape[0] < keep:
+                    raise ValueError(f"{path} is damaged: {ds.name} has {ds.shape[0]} rows, fewer than the "
+                                     f"{keep} steps up to its last checkpoint")
+                ds.resize((keep,))
+        g = dst["snapshots"]
+        for name in ("t", "step", "u_max") + SNAPSHOT_FIELDS:
+            g[name].resize((snap["index"] + 1,) + g[name].shape[1:])

@@ -79,6 +79,13 @@ class Particles:
         out[self.get("pid")] = a
         return out
 
+    def set_by_pid(self, name: str, values):
+        """Set a property of the active particles from an array in the original (generation) order."""
+        f = getattr(self, name)
+        a = f.to_numpy()
+        a[: self.n[None]] = np.asarray(values, a.dtype)[self.get("pid")]
+        f.from_numpy(a)
+
     # -- reordering ----------------------------------------------------------------------------------------
     def permute(self, order):
         """Reorder every persistent property so that new particle i is old particle order[i]."""

@@ -32,6 +32,51 @@ from .scene import Scene
 PAIR_MARGIN = 1.3  # pair capacity over the lattice neighbour count (room for compression and disorder)
 
 
+class Progress:
+    """Simulated time, steps per second, ETA and CG iterations: one refreshing line on a terminal, a plain line
+    every `every_s` seconds of wall time otherwise (a log file)."""
+
+    def __init__(self, t_end: float, t0: float = 0.0, *, stream=None, every_s: float = 10.0):
+        self.stream = stream or sys.stderr
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.t_end, self.t0 = t_end, t0
+        self.wall0 = _time.perf_counter()
+        self.every = 0.25 if self.tty else every_s
+        self.last = -math.inf
+        self.steps0 = None
+        self.shown = False
+
+    def line(self, t: float, step: int, cg: int) -> str:
+        el = _time.perf_counter() - self.wall0
+        if self.steps0 is None:
+            self.steps0 = step - 1
+        rate = (step - self.steps0) / el if el > 0 else 0.0
+        done = t - self.t0
+        eta = max(0.0, el * (self.t_end - t) / done) if done > 0 else math.inf
+        return (f"[taisph] t = {t:.4f}/{self.t_end:g} s  step {step}  {rate:.2f} steps/s  CG {cg}  "
+                f"ETA {eta:.0f} s")
+
+    def update(self, t: float, step: int, cg: int, force: bool = False):
+        now = _time.perf_counter()
+        if self.steps0 is None:
+            self.steps0 = step - 1
+        if not force and now - self.last < self.every:
+            return
+        self.last = now
+        text = self.line(t, step, cg)
+        if self.tty:
+            self.stream.write("\r" + text + "\x1b[K")
+            self.shown = True
+        else:
+            self.stream.write(text + "\n")
+        self.stream.flush()
+
+    def close(self):
+        if self.tty and self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
 class Simulation:
     def __init__(self, scene: Scene):
         self.backend = ensure_init()
@@ -161,19 +206,34 @@ class Simulation:
 
     # -- a whole run ---------------------------------------------------------------------------------------
     def run(self, t_end: float | None = None, *, out=None, progress: bool = False, max_steps: int | None = None,
-            flush_every: int = 50):
+            flush_every: int = 50, snapshot_every: float | None = None, resume: bool = False):
         """Advance until t >= t_end (default: the scene's). The last step is not shortened to land on t_end:
         a step of another length shifts the pressure of the density-invariant source (~1/dt^2), measured as
         RMS p error 1.3 % -> 8.6 % in still water for a last step 12 % short. With `out`, write a run file;
-        it is left valid and marked with the error if the run stops on a SimulationError."""
+        it is left valid and marked with the error if the run stops on a SimulationError. `snapshot_every`
+        (s) writes particle snapshots, which are also the checkpoints `resume` continues from; `resume=True`
+        appends to `out` (after `Simulation.resume`)."""
         from .io import RunWriter
 
         t_end = self.scene.t_end if t_end is None else float(t_end)
         if not t_end > self.t:
             raise ValueError(f"t_end={t_end} must be later than the current time {self.t}")
-        writer = RunWriter(out, self.scene, self.backend.as_dict(), self.probes.names, self.gauges.names,
-                           flush_every=flush_every) if out is not None else None
-        wall0 = _time.perf_counter()
+        if resume and snapshot_every is None:
+            snapshot_every = getattr(self, "resumed_snapshot_every", None)
+        if snapshot_every is not None and not snapshot_every > 0:
+            raise ValueError(f"snapshot_every={snapshot_every} must be a positive interval in seconds or None")
+        writer = None
+        if out is not None:
+            writer = RunWriter(out, self.scene, self.backend.as_dict(), self.probes.names, self.gauges.names,
+                               flush_every=flush_every, kinds=self.state_by_pid()["kind"],
+                               float_dtype=self.particles._np_float(), resume=resume,
+                               snapshot_every=snapshot_every)
+        snap_next = math.inf
+        if snapshot_every is not None and writer is not None:
+            if not resume:
+                self._snapshot(writer)
+            snap_next = (math.floor(self.t / snapshot_every * (1 + 1e-12)) + 1) * snapshot_every
+        meter = Progress(t_end, self.t) if progress else None
         try:
             while self.t < t_end * (1 - 1e-12):
                 if max_steps is not None and self.step_count >= max_steps:
@@ -181,23 +241,55 @@ class Simulation:
                 stats = self.step()
                 if writer is not None:
                     writer.add_step(stats, self.t, self.last_probe, self.last_gauge)
-                if progress and (self.step_count % 50 == 0 or self.t >= t_end * (1 - 1e-12)):
-                    el = _time.perf_counter() - wall0
-                    rate = self.step_count / el if el > 0 else 0.0
-                    eta = max(0.0, el * (t_end - self.t) / max(self.t, 1e-12))
-                    print(f"t = {self.t:.4f}/{t_end:g} s  step {self.step_count}  {rate:.1f} steps/s  "
-                          f"CG {stats['cg_iters']}  ETA {eta:.0f} s", file=sys.stderr, flush=True)
+                    if self.t >= snap_next * (1 - 1e-12):
+                        self._snapshot(writer)
+                        snap_next = (math.floor(self.t / snapshot_every * (1 + 1e-12)) + 1) * snapshot_every
+                if meter is not None:
+                    meter.update(self.t, self.step_count, stats["cg_iters"])
         except SimulationError as e:
+            if meter is not None:
+                meter.close()
             if writer is not None:
                 writer.close(final=self.state_by_pid(), error=e)
             raise
         except BaseException as e:
+            if meter is not None:
+                meter.close()
             if writer is not None:
                 writer.close(error=e)
             raise
+        if meter is not None:
+            meter.update(self.t, self.step_count, self.last_stats.get("cg_iters", 0), force=True)
+            meter.close()
         if writer is not None:
+            if snapshot_every is not None and writer.f["snapshots"]["step"].shape[0] and \
+                    writer.f["snapshots"]["step"][-1] != self.step_count:
+                self._snapshot(writer)
             writer.close(final=self.state_by_pid())
         return self
+
+    def _snapshot(self, writer):
+        state = self.state_by_pid()
+        writer.add_snapshot(self.t, self.step_count, self._u_max, state)
+
+    @classmethod
+    def resume(cls, path) -> "Simulation":
+        """A simulation restored from the last snapshot of run file `path`, which is cut back to that snapshot
+        (the steps after it are run again). Continue with `sim.run(out=path, resume=True, ...)`."""
+        from .io import prepare_resume
+
+        scene, snap, _attrs = prepare_resume(path)
+        sim = cls(scene)
+        if len(snap["kind"]) != sim.n or not np.array_equal(snap["kind"], sim.state_by_pid()["kind"]):
+            raise ValueError(f"{path}: the checkpoint's particles do not match its scene "
+                             f"({len(snap['kind'])} stored, {sim.n} generated); was it written by another version?")
+        pt = sim.particles
+        for name in ("x", "v", "p"):
+            pt.set_by_pid(name, snap[name])
+        sim.t, sim.step_count, sim._u_max = snap["t"], snap["step"], snap["u_max"]
+        every = float(_attrs.get("snapshot_every", math.nan))
+        sim.resumed_snapshot_every = every if math.isfinite(every) else None
+        return sim
 
     def state_by_pid(self) -> dict:
         """Particle state in generation order: x, v, p, rho, kind."""
