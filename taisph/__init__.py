@@ -6,7 +6,8 @@ from .errors import (CapacityError, NonFiniteError, PairCapacityError, ParticleE
                      PressureSolveError, SimulationError)
 from .kinds import Kind  # noqa: E402
 from . import scenes  # noqa: E402
-from .scene import (VARIANTS, FluidBlock, Fluid, Numerics, PressureProbe, Scene, SolidBox, Tank,  # noqa: E402
+from .scene import (VARIANTS, FluidBlock, Fluid, ForceGauge, Numerics, PressureProbe, Scene, Sensor,  # noqa: E402
+                    SolidBox, SurgeFront, Tank,
                     WaveGauge)
 
 

@@ -6,9 +6,11 @@ Layout (all SI):
                       snapshot_every (s, NaN: no snapshots)
     /steps/<column>   one row per step: step, t, dt, cg_iters, cg_residual, n_unknown, max_speed,
                       L_fallbacks, pair_fallbacks, rebuilds, wall_neighbour, wall_operators, wall_pressure, wall_step
-    /probes/t         s, sample times (one per step)
-    /probes/<name>    Pa, one series per pressure probe
-    /gauges/<name>    m, free-surface elevation at each wave gauge (sampled with the probes, same times)
+    /probes/t         s, sample times (one per step), shared by every series below
+    /probes/<name>    Pa, one series per pressure probe and per sensor (Eqs. 21-22)
+    /wet/<name>       wetness of each pressure probe, sum_j V_j W (1 in the water, ~0.5 on a face, 0 dry)
+    /gauges/<name>    m, free-surface elevation at each wave gauge; x of each surge front
+    /forces/<name>_<axis>  N (N/m in 2D), force of the fluid on each force gauge's wall particles
     /snapshots/t      s, snapshot times (a snapshot counts once its time is written: it is written last)
     /snapshots/step   step number of each snapshot
     /snapshots/u_max  m/s, the maximum speed that sets the next time step (restart state)
@@ -33,6 +35,7 @@ from .scene import Scene
 
 FORMAT = "taisph-run-1"
 SNAPSHOT_FIELDS = ("x", "v", "p", "rho")
+SERIES_GROUPS = ("probes", "wet", "gauges", "forces")
 STEP_COLUMNS = {
     "step": np.int64, "t": np.float64, "dt": np.float64, "cg_iters": np.int32, "cg_residual": np.float64,
     "n_unknown": np.int64, "max_speed": np.float64, "L_fallbacks": np.int64, "pair_fallbacks": np.int64,
@@ -43,14 +46,15 @@ CHUNK = 1024
 
 
 class RunWriter:
-    def __init__(self, path, scene: Scene, backend: dict, probe_names, gauge_names=(), *, flush_every: int = 50,
+    def __init__(self, path, scene: Scene, backend: dict, series: dict, *, flush_every: int = 50,
                  kinds=None, float_dtype=np.float64, resume: bool = False, snapshot_every: float | None = None):
         self.path = str(path)
         self.flush_every = int(flush_every)
         self._rows: list[dict] = []
         self._probe_rows: list[np.ndarray] = []
-        self.probe_names = list(probe_names)
-        self.gauge_names = list(gauge_names)
+        # the sampled series: group -> names; /probes/t is the sample time of every group
+        self.series = {g: list(series.get(g, ())) for g in SERIES_GROUPS}
+        self.columns = [("probes", "t")] + [(g, n) for g in SERIES_GROUPS for n in self.series[g]]
         if resume:
             self.f = h5py.File(self.path, "a", libver="latest")
             self.f.attrs["status"] = "running"
@@ -74,13 +78,10 @@ class RunWriter:
         steps = self.f.create_group("steps")
         for name, dtype in STEP_COLUMNS.items():
             steps.create_dataset(name, shape=(0,), maxshape=(None,), chunks=(CHUNK,), dtype=dtype)
-        probes = self.f.create_group("probes")
-        self.probe_names = list(probe_names)
-        for name in ["t"] + self.probe_names:
-            probes.create_dataset(name, shape=(0,), maxshape=(None,), chunks=(CHUNK,), dtype=np.float64)
-        gauges = self.f.create_group("gauges")
-        for name in self.gauge_names:
-            gauges.create_dataset(name, shape=(0,), maxshape=(None,), chunks=(CHUNK,), dtype=np.float64)
+        for group in SERIES_GROUPS:
+            self.f.create_group(group)
+        for group, name in self.columns:
+            self.f[group].create_dataset(name, shape=(0,), maxshape=(None,), chunks=(CHUNK,), dtype=np.float64)
         snaps = self.f.create_group("snapshots")
         n, dim = (0 if kinds is None else len(kinds)), scene.dim
         snaps.create_dataset("kind", data=np.zeros(0, np.int8) if kinds is None else np.asarray(kinds, np.int8))
@@ -110,10 +111,11 @@ class RunWriter:
         g["t"][k] = t
         self.f.flush()
 
-    def add_step(self, stats: dict, t_probe: float, probe_values, gauge_values=()):
+    def add_step(self, stats: dict, t_probe: float, values: dict):
+        """One step's statistics and samples; `values` maps each group to its values in the order of names."""
         self._rows.append(stats)
-        self._probe_rows.append(np.concatenate([[t_probe], np.asarray(probe_values, np.float64),
-                                                np.asarray(gauge_values, np.float64)]))
+        row = [[t_probe]] + [np.asarray(values[g], np.float64).reshape(-1) for g in SERIES_GROUPS if self.series[g]]
+        self._probe_rows.append(np.concatenate(row))
         if len(self._rows) >= self.flush_every:
             self.flush()
 
@@ -126,8 +128,7 @@ class RunWriter:
                 ds.resize((n0 + k,))
                 ds[n0:] = [row[name] for row in self._rows]
             block = np.array(self._probe_rows)
-            columns = [("probes", n) for n in ["t"] + self.probe_names] + [("gauges", n) for n in self.gauge_names]
-            for c, (group, name) in enumerate(columns):
+            for c, (group, name) in enumerate(self.columns):
                 ds = self.f[group][name]
                 n0 = ds.shape[0]
                 ds.resize((n0 + k,))
@@ -161,6 +162,8 @@ class Run:
     steps: dict = field(default_factory=dict)
     probes: dict = field(default_factory=dict)
     gauges: dict = field(default_factory=dict)
+    wet: dict = field(default_factory=dict)
+    forces: dict = field(default_factory=dict)
     final: dict = field(default_factory=dict)
     snapshot_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     snapshot_step: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
@@ -209,13 +212,16 @@ def read_run(path) -> Run:
         steps = _series(f["steps"])
         probes = _series(f["probes"])
         gauges = _series(f["gauges"]) if "gauges" in f else {}
+        wet = _series(f["wet"]) if "wet" in f else {}
+        forces = _series(f["forces"]) if "forces" in f else {}
         final = {k: f["final"][k][()] for k in f["final"]} if "final" in f else {}
         snap_t, snap_step = np.zeros(0), np.zeros(0, np.int64)
         if "snapshots" in f:
             g = f["snapshots"]
             k = _snapshot_count(g)
             snap_t, snap_step = g["t"][:k], g["step"][:k]
-    return Run(attrs=attrs, scene=scene, steps=steps, probes=probes, gauges=gauges, final=final,
+    return Run(attrs=attrs, scene=scene, steps=steps, probes=probes, gauges=gauges, wet=wet, forces=forces,
+               final=final,
                snapshot_t=snap_t, snapshot_step=snap_step, path=str(path))
 
 
@@ -278,7 +284,7 @@ def _copy_to_checkpoint(path, tmp, run, snap):
         if keep != snap["step"]:
             raise ValueError(f"{path} is damaged: its step series has {keep} rows up to the checkpoint at step "
                              f"{snap['step']}")
-        for group in ("steps", "probes", "gauges"):
+        for group in ("steps",) + SERIES_GROUPS:
             for ds in dst[group].values():
                 if ds.shape[0] < keep:
                     raise ValueError(f"{path} is damaged: {ds.name} has {ds.shape[0]} rows, fewer than the "

@@ -1,61 +1,36 @@
-"""Point pressure probes, sampled every step on the pressure field of the step's projection (positions r*).
+"""Probes and gauges, sampled every step while a run goes (not afterwards), on the pressure field of the step's
+projection (positions r*).
 
-p(x_q) = sum_j [p_j + rho_j g.(x_q - x_j)] W_qj / sum_j W_qj over fluid neighbours j (Shepard normalisation).
-The body-force term (as in Adami et al. 2012's wall pressure) makes a probe on a solid face read the pressure
-at the face; without it (hydrostatic=False) the probe reads the water about one spacing inside.
-A probe with no fluid within 2h (dry, or inside a solid) reads 0 and has weight 0.
+- `ProbeSampler`: point pressure probes, Shepard-normalised over fluid neighbours,
+  p(x_q) = sum_j [p_j + rho_j g.(x_q - x_j)] W_qj / sum_j W_qj. The body-force term (as in Adami et al.
+  2012's wall pressure) makes a probe on a solid face read the pressure at the face. Each probe also reports its
+  wetness sum_j V_j W_qj (1 inside the water, about 1/2 on a wetted wall face, 0 when dry): a dry probe reads
+  0 Pa and says so, instead of reading 0 silently.
+- `ForceSampler`: the force of the fluid on sets of wall particles, F = -sum_i V_i sum_j V_j (p_i + p_j)
+  grad_i W_ij (i: walls of the set, j: fluid), for the paper's sensor estimate (Eqs. 21-22) and for the force
+  on a solid. Over a wall at least 2h thick, sum_i sum_j V_i V_j grad_i W_ij integrates to half the wetted
+  area, so the pair sum with p_i + p_j gives p A for a uniform pressure p; Eq. (22) as printed (p_j alone)
+  would read p/2 (see README: departures).
+- `LineSampler`: wave gauges and surge fronts from a histogram of fluid particles along a line (bins of dx):
+  the value is the end of the water connected to the line's origin (the bed for a wave gauge, the back wall for
+  a surge front), so a droplet or a patch beyond a dry gap longer than max_gap does not count.
 """
+import math
+import warnings
 
 import numpy as np
 import taichi as ti
 
-from .kernels import alpha, w_cubic
+from .kernels import SUPPORT, alpha, dwdr_cubic, w_cubic
 from .kinds import Kind
+from .scene import NORMALS
 
-
-@ti.data_oriented
-class GaugeSampler:
-    """Wave gauges: the highest fluid particle within h of the gauge's horizontal position, plus dx/2.
-    A gauge with no fluid under it reads NaN. A lone droplet above the gauge counts (issue 3 adds robustness)."""
-
-    def __init__(self, particles, gauges, *, h: float, dx: float):
-        self.pt = particles
-        self.names = [g.name for g in gauges]
-        self.n = len(gauges)
-        m = max(self.n, 1)
-        hdim = max(particles.dim - 1, 1)
-        self.pos = ti.Vector.field(hdim, float, shape=m)
-        self.top = ti.field(float, shape=m)
-        if self.n:
-            self.pos.from_numpy(np.array([g.position for g in gauges], dtype=self.pos.to_numpy().dtype))
-        self.r2 = h * h
-        self.half_dx = 0.5 * dx
-        self.empty = -1e30
-
-    def sample(self) -> np.ndarray:
-        if not self.n:
-            return np.zeros(0)
-        self.top.fill(self.empty)
-        self._sample()
-        t = self.top.to_numpy()[: self.n].astype(np.float64)
-        return np.where(t <= self.empty, np.nan, t + self.half_dx)
-
-    @ti.kernel
-    def _sample(self):
-        for i in range(self.pt.n[None]):
-            if self.pt.kind[i] == Kind.FLUID:
-                x = self.pt.x[i]
-                for g in range(self.n):
-                    d2 = 0.0
-                    for a in ti.static(range(self.pt.dim - 1)):
-                        d2 += (x[a] - self.pos[g][a]) ** 2
-                    if d2 < self.r2:
-                        ti.atomic_max(self.top[g], x[self.pt.dim - 1])
+EPS_R = 1e-12
 
 
 @ti.data_oriented
 class ProbeSampler:
-    def __init__(self, particles, grid, probes, *, h: float, gravity):
+    def __init__(self, particles, grid, probes, *, h: float, gravity, mass: float):
         self.pt, self.grid = particles, grid
         self.names = [p.name for p in probes]
         self.n = len(probes)
@@ -63,7 +38,7 @@ class ProbeSampler:
         self.pos = ti.Vector.field(particles.dim, float, shape=m)
         self.hydro = ti.field(ti.i32, shape=m)
         self.value = ti.field(float, shape=m)
-        self.weight = ti.field(float, shape=m)
+        self.wet = ti.field(float, shape=m)
         if self.n:
             self.pos.from_numpy(np.array([p.position for p in probes], dtype=self.pos.to_numpy().dtype))
             self.hydro.from_numpy(np.array([int(p.hydrostatic) for p in probes], dtype=np.int32))
@@ -71,12 +46,16 @@ class ProbeSampler:
         self.a_d = alpha(particles.dim, h)
         self.gravity = ti.Vector(list(gravity))
         self.r2 = (2.0 * h) ** 2
+        self.mass = float(mass)
 
     def sample(self) -> np.ndarray:
+        """Pressures (Pa); the wetness of each probe is in `self.last_wet`."""
         if not self.n:
+            self.last_wet = np.zeros(0)
             return np.zeros(0)
         self._sample()
-        return self.value.to_numpy()[: self.n]
+        self.last_wet = self.wet.to_numpy()[: self.n].astype(np.float64)
+        return self.value.to_numpy()[: self.n].astype(np.float64)
 
     @ti.kernel
     def _sample(self):
@@ -86,6 +65,7 @@ class ProbeSampler:
             cq = g.cell_coord(xq)
             sw = 0.0
             sp = 0.0
+            sv = 0.0
             for off in ti.static(ti.grouped(ti.ndrange(*([(-1, 2)] * g.dim)))):
                 c = cq + off
                 if g.inside(c):
@@ -101,5 +81,237 @@ class ProbeSampler:
                                     pj += self.pt.rho[j] * self.gravity.dot(d)
                                 sw += w
                                 sp += w * pj
-            self.weight[q] = sw
+                                sv += w * self.mass / self.pt.rho[j]
+            self.wet[q] = sv
             self.value[q] = sp / sw if sw > 0 else 0.0
+
+
+def _wall_sets(scene, data):
+    """Members (generation indices of wall particles) and the fluid-side filter of every sensor and force gauge.
+    Returns (members, regions, sides, areas): members a list of index arrays, sides (axis, sign, level)."""
+    dim, dx, h = scene.dim, scene.dx, scene.h
+    walls = np.nonzero(data.kind != Kind.FLUID)[0]
+    xw = data.x[walls]
+    tol = 1e-9 * dx
+    members, sides, areas = [], [], []
+    for sn in scene.sensors:
+        axis, sign = NORMALS[sn.normal]
+        axis = min(axis, dim - 1)
+        size = 2.0 * h if sn.size is None else sn.size
+        c = np.asarray(sn.position)
+        depth = (c[axis] - xw[:, axis]) * sign  # > 0 behind the face
+        ok = (depth > 0) & (depth < SUPPORT * h + dx)
+        for a in range(dim):
+            if a != axis:
+                ok &= np.abs(xw[:, a] - c[a]) <= 0.5 * size + tol
+        sel = walls[ok]
+        if len(sel) == 0:
+            raise ValueError(f"sensor {sn.name!r}: no wall particle lies under its {size:g} m patch at dx = "
+                             f"{dx:g} m: enlarge the sensor (size >= dx) or refine dx")
+        tangential = np.delete(np.round(data.x[sel] / (0.1 * dx)).astype(np.int64), axis, axis=1)
+        columns = len(np.unique(tangential, axis=0))
+        members.append(sel)
+        sides.append((axis, sign, float(c[axis])))
+        areas.append(columns * dx ** (dim - 1))
+    for fg in scene.forces:
+        ok = np.all((xw >= np.asarray(fg.lo) - tol) & (xw <= np.asarray(fg.hi) + tol), axis=1)
+        sel = walls[ok]
+        if len(sel) == 0:
+            raise ValueError(f"force {fg.name!r}: its box {fg.lo}-{fg.hi} holds no wall particle")
+        members.append(sel)
+        sides.append((0, 0, 0.0))
+        areas.append(math.nan)
+    return members, sides, areas
+
+
+@ti.data_oriented
+class ForceSampler:
+    """Sensors (Pa, the normal force over the patch area) and force gauges (N, or N/m in 2D, one component per
+    axis), from the same pair sum over wall particles."""
+
+    def __init__(self, particles, scene, data, *, h: float, mass: float, rho0: float):
+        self.pt = particles
+        self.dim = particles.dim
+        self.sensors, self.forces = list(scene.sensors), list(scene.forces)
+        members, sides, areas = _wall_sets(scene, data)
+        self.R = len(members)
+        self.areas = np.array(areas)
+        self.sensor_area = self.areas[: len(self.sensors)]
+        self.names = [s.name for s in self.sensors]
+        axes = "xyz" if self.dim == 3 else "xz"
+        self.force_names = [f"{f.name}_{a}" for f in self.forces for a in axes]
+        R, M = max(self.R, 1), max(sum(len(m) for m in members), 1)
+        self.member_pid = ti.field(ti.i32, shape=M)
+        self.member_region = ti.field(ti.i32, shape=M)
+        self.side_axis = ti.field(ti.i32, shape=R)
+        self.side_sign = ti.field(ti.i32, shape=R)
+        self.side_level = ti.field(float, shape=R)
+        self.F = ti.Vector.field(self.dim, float, shape=R)
+        self.inv = ti.field(ti.i32, shape=particles.capacity)
+        self.M = sum(len(m) for m in members)
+        if self.R:
+            self.member_pid.from_numpy(np.concatenate(members).astype(np.int32))
+            self.member_region.from_numpy(np.concatenate([np.full(len(m), r, np.int32)
+                                                          for r, m in enumerate(members)]))
+            self.side_axis.from_numpy(np.array([s[0] for s in sides], np.int32))
+            self.side_sign.from_numpy(np.array([s[1] for s in sides], np.int32))
+            self.side_level.from_numpy(np.array([s[2] for s in sides], self.F.to_numpy().dtype))
+        self.h_inv = 1.0 / h
+        self.a_d = alpha(self.dim, h)
+        self.mass, self.rho0 = float(mass), float(rho0)
+        self.normal_sign = np.array([NORMALS[s.normal][1] for s in self.sensors])
+        self.normal_axis = np.array([min(NORMALS[s.normal][0], self.dim - 1) for s in self.sensors], int)
+
+    def sample(self, pairs):
+        """(sensor pressures in Pa, force components in N or N/m) on the current pressure field."""
+        if not self.R:
+            return np.zeros(0), np.zeros(0)
+        self._inverse()
+        self._force(pairs)
+        F = self.F.to_numpy()[: self.R].astype(np.float64)
+        ns = len(self.sensors)
+        k = np.arange(ns)
+        p = -F[k, self.normal_axis] * self.normal_sign / self.sensor_area if ns else np.zeros(0)
+        return p, F[ns:].reshape(-1)
+
+    @ti.kernel
+    def _inverse(self):
+        for i in range(self.pt.n[None]):
+            self.inv[self.pt.pid[i]] = i
+
+    @ti.kernel
+    def _force(self, pairs: ti.template()):
+        for r in range(self.R):
+            self.F[r] = ti.Vector.zero(float, self.dim)
+        for m in range(self.M):
+            r = self.member_region[m]
+            i = self.inv[self.member_pid[m]]
+            xi = self.pt.x[i]
+            acc = ti.Vector.zero(float, self.dim)
+            for s in range(pairs.start[i], pairs.start[i + 1]):
+                j = pairs.j[s]
+                if self.pt.kind[j] == Kind.FLUID:
+                    xj = self.pt.x[j]
+                    ok = True
+                    if self.side_sign[r] != 0:
+                        a = self.side_axis[r]
+                        ok = (xj[a] - self.side_level[r]) * self.side_sign[r] > 0
+                    if ok:
+                        xij = xi - xj
+                        rij = xij.norm()
+                        if rij > EPS_R:
+                            gw = dwdr_cubic(rij, self.h_inv, self.a_d) / rij * xij
+                            acc += self.mass / self.pt.rho[j] * (self.pt.p[i] + self.pt.p[j]) * gw
+            self.F[r] += -(self.mass / self.rho0) * acc
+
+
+@ti.data_oriented
+class LineSampler:
+    """Wave gauges (m, elevation of the free surface above the horizontal position: NaN where no water reaches
+    the bed there) and surge fronts (m, x of the front)."""
+
+    def __init__(self, particles, scene):
+        self.pt = particles
+        dim, dx, tank = scene.dim, scene.dx, scene.tank
+        self.dim, self.dx = dim, dx
+        self.gauges, self.fronts = list(scene.gauges), list(scene.fronts)
+        self.names = [g.name for g in self.gauges] + [f.name for f in self.fronts]
+        self.G = len(self.names)
+        vert = dim - 1
+        self.B = int(math.ceil(max(1.5 * tank.size[vert], tank.size[0]) / dx)) + 2
+        G = max(self.G, 1)
+        self.kind = np.array([0] * len(self.gauges) + [1] * len(self.fronts), np.int32)
+        pos = np.zeros((G, 2))
+        origin = np.zeros(G)
+        direction = np.ones(G)
+        band = np.zeros(G)
+        self.max_gap = np.zeros(G, np.int64)
+        for k, g in enumerate(self.gauges):
+            pos[k, : dim - 1] = g.position
+            origin[k] = tank.lo[vert]
+            band[k] = scene.h
+            self.max_gap[k] = 2
+        for f_, fr in enumerate(self.fronts):
+            k = len(self.gauges) + f_
+            origin[k] = fr.origin
+            direction[k] = fr.direction
+            band[k] = 2 * dx if fr.band is None else fr.band
+            self.max_gap[k] = int(round((2 * dx if fr.max_gap is None else fr.max_gap) / dx))
+        self.origin, self.direction = origin, direction
+        ftype = np.float64 if particles.x.dtype == ti.f64 else np.float32
+        self.f_kind = ti.field(ti.i32, shape=G)
+        self.f_pos = ti.Vector.field(2, float, shape=G)
+        self.f_origin = ti.field(float, shape=G)
+        self.f_dir = ti.field(float, shape=G)
+        self.f_band = ti.field(float, shape=G)
+        self.count = ti.field(ti.i32, shape=(G, self.B))
+        self.top = ti.field(float, shape=(G, self.B))
+        if self.G:
+            self.f_kind.from_numpy(self.kind)
+            self.f_pos.from_numpy(pos.astype(ftype))
+            self.f_origin.from_numpy(origin.astype(ftype))
+            self.f_dir.from_numpy(direction.astype(ftype))
+            self.f_band.from_numpy(band.astype(ftype))
+        self.bed = float(tank.lo[vert])
+
+    def sample(self) -> np.ndarray:
+        if not self.G:
+            return np.zeros(0)
+        self.count.fill(0)
+        self.top.fill(-1.0)
+        self._histogram()
+        count, top = self.count.to_numpy(), self.top.to_numpy()
+        out = np.empty(self.G)
+        for k in range(self.G):
+            occ = np.nonzero(count[k] > 0)[0]
+            if len(occ) == 0 or occ[0] > self.max_gap[k]:
+                out[k] = math.nan if self.kind[k] == 0 else self.origin[k]
+                continue
+            cut = np.nonzero(np.diff(occ) - 1 > self.max_gap[k])[0]
+            last = occ[cut[0]] if len(cut) else occ[-1]
+            out[k] = self.origin[k] + self.direction[k] * (top[k, last] + 0.5 * self.dx)
+        return out
+
+    @ti.kernel
+    def _histogram(self):
+        vert = self.dim - 1
+        for i in range(self.pt.n[None]):
+            if self.pt.kind[i] == Kind.FLUID:
+                x = self.pt.x[i]
+                for k in range(self.G):
+                    s = -1.0
+                    if self.f_kind[k] == 0:
+                        d2 = 0.0
+                        for a in ti.static(range(self.dim - 1)):
+                            d2 += (x[a] - self.f_pos[k][a]) ** 2
+                        if d2 < self.f_band[k] ** 2:
+                            s = x[vert] - self.f_origin[k]
+                    else:
+                        if x[vert] - self.bed < self.f_band[k]:
+                            s = (x[0] - self.f_origin[k]) * self.f_dir[k]
+                    if s >= 0.0:
+                        b = ti.cast(ti.floor(s / self.dx), ti.i32)
+                        if b < self.B:
+                            ti.atomic_add(self.count[k, b], 1)
+                            ti.atomic_max(self.top[k, b], s)
+
+
+def probe_warnings(scene, wet) -> list[str]:
+    """Warnings for probes that cannot read what their user expects: inside a solid, or dry at the start."""
+    out = []
+    dx = scene.dx
+    for p, w in zip(scene.probes, wet):
+        inside = [k for k, s in enumerate(scene.solids)
+                  if all(l + 0.5 * dx < x < h_ - 0.5 * dx for l, h_, x in zip(s.lo, s.hi, p.position))]
+        if inside:
+            out.append(f"probe {p.name!r} at {p.position} lies inside solids[{inside[0]}]: it reads the water "
+                       f"within 2h of it, not a face; move it onto the face")
+        elif w <= 0:
+            out.append(f"probe {p.name!r} at {p.position} is dry at the start (no fluid within 2h): it reads 0 Pa "
+                       f"until water reaches it (its wetness series /wet/{p.name} says when)")
+    return out
+
+
+def warn_probes(scene, wet):
+    for text in probe_warnings(scene, wet):
+        warnings.warn(text, UserWarning, stacklevel=3)

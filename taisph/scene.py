@@ -130,6 +130,73 @@ class WaveGauge:
         object.__setattr__(self, "position", _vec(f"gauge {self.name!r} position", self.position))
 
 
+NORMALS = {"+x": (0, 1), "-x": (0, -1), "+y": (1, 1), "-y": (1, -1), "+z": (2, 1), "-z": (2, -1)}
+
+
+@dataclass(frozen=True)
+class SurgeFront:
+    """A surge-front gauge: the furthest wetted point on the bed, measured along x from ``origin`` (m; the wall
+    behind the column) in ``direction`` (+1 or -1). Fluid within ``band`` (m; None: 2 dx) of the bed counts;
+    the front is the end of the water connected to the origin, so a lone droplet or a patch separated by a
+    dry gap longer than ``max_gap`` (m; None: 2 dx) does not move it."""
+
+    name: str
+    origin: float                 # m
+    direction: int = 1
+    band: float | None = None     # m
+    max_gap: float | None = None  # m
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name.isidentifier():
+            raise ValueError(f"SurgeFront.name={self.name!r} must be a plain identifier such as 'front'")
+        if self.direction not in (1, -1):
+            raise ValueError(f"front {self.name!r}: direction={self.direction!r} must be +1 or -1 (along x)")
+        for label in ("band", "max_gap"):
+            v = getattr(self, label)
+            if v is not None and not v > 0:
+                raise ValueError(f"front {self.name!r}: {label}={v!r} must be a positive length (m) or None")
+        object.__setattr__(self, "origin", float(self.origin))
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """The paper's pressure sensor (Eqs. 21-22 of Zheng et al. 2014): the normal force of the fluid on the
+    wall particles under a square patch of a solid face, divided by the patch area. ``position`` (m) is the
+    patch centre on the face, ``normal`` the face's outward normal (pointing into the water: "-z" for the
+    underside of a deck, "+z" for a bed), ``size`` (m) the patch side (None: 2h, the paper's d_sensor)."""
+
+    name: str
+    position: tuple[float, ...]  # m
+    normal: str = "+z"
+    size: float | None = None    # m
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name.isidentifier():
+            raise ValueError(f"Sensor.name={self.name!r} must be a plain identifier such as 's13'")
+        if self.normal not in NORMALS:
+            raise ValueError(f"sensor {self.name!r}: normal={self.normal!r} must be one of {', '.join(NORMALS)}")
+        if self.size is not None and not self.size > 0:
+            raise ValueError(f"sensor {self.name!r}: size={self.size!r} must be a positive length (m) or None")
+        object.__setattr__(self, "position", _vec(f"sensor {self.name!r} position", self.position))
+
+
+@dataclass(frozen=True)
+class ForceGauge:
+    """The pressure force of the fluid (N; N/m in 2D) on the wall particles inside the box [lo, hi] (m): a
+    solid's box gives the force on that solid, a box around the tank's bed layers the force on the bed."""
+
+    name: str
+    lo: tuple[float, ...]  # m
+    hi: tuple[float, ...]  # m
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name.isidentifier():
+            raise ValueError(f"ForceGauge.name={self.name!r} must be a plain identifier such as 'uplift'")
+        Box(self.lo, self.hi)  # validates the box
+        object.__setattr__(self, "lo", _vec(f"force {self.name!r} lo", self.lo))
+        object.__setattr__(self, "hi", _vec(f"force {self.name!r} hi", self.hi))
+
+
 @dataclass(frozen=True)
 class Fluid:
     rho0: float = 1000.0   # kg/m^3, reference density of water
@@ -210,6 +277,9 @@ class Scene:
     solids: tuple[SolidBox, ...] = ()
     probes: tuple[PressureProbe, ...] = ()
     gauges: tuple[WaveGauge, ...] = ()
+    fronts: tuple[SurgeFront, ...] = ()
+    sensors: tuple[Sensor, ...] = ()
+    forces: tuple[ForceGauge, ...] = ()
     material: Fluid = field(default_factory=Fluid)
     numerics: Numerics = field(default_factory=Numerics)
     t_end: float = 1.0                      # s, simulated time of a run
@@ -225,6 +295,8 @@ class Scene:
         object.__setattr__(self, "solids", tuple(self.solids))
         object.__setattr__(self, "probes", tuple(self.probes))
         object.__setattr__(self, "gauges", tuple(self.gauges))
+        for name in ("fronts", "sensors", "forces"):
+            object.__setattr__(self, name, tuple(getattr(self, name)))
         if not self.fluid:
             raise ValueError("a scene needs at least one FluidBlock")
         parts = [("tank", self.tank)] + [(f"fluid[{i}]", b) for i, b in enumerate(self.fluid)] \
@@ -253,9 +325,10 @@ class Scene:
             if min(s.size) < dx * (1 - 1e-9):
                 raise ValueError(f"solids[{k}] is {min(s.size):g} m thin, under dx = {dx:g} m: dx is too coarse "
                                  f"to resolve it; use dx <= {min(s.size):g} m")
-        names = [p.name for p in self.probes] + [g.name for g in self.gauges]
+        names = [p.name for part in (self.probes, self.gauges, self.fronts, self.sensors, self.forces)
+                 for p in part]
         if len(set(names)) != len(names):
-            raise ValueError(f"probe and gauge names must be unique, got {names}")
+            raise ValueError(f"probe, gauge, front, sensor and force names must be unique, got {names}")
         for g in self.gauges:
             if len(g.position) != self.dim - 1:
                 raise ValueError(f"gauge {g.name!r} position {g.position} must have the {self.dim - 1} horizontal "
@@ -268,6 +341,42 @@ class Scene:
             if not self.tank.contains_point(p.position, tol):
                 raise ValueError(f"probe {p.name!r} at {p.position} lies outside the tank interior "
                                  f"{self.tank.lo}-{self.tank.hi}")
+
+        for fr in self.fronts:
+            if not self.tank.lo[0] - tol <= fr.origin <= self.tank.hi[0] + tol:
+                raise ValueError(f"front {fr.name!r} origin x = {fr.origin} lies outside the tank "
+                                 f"{self.tank.lo[0]}-{self.tank.hi[0]} m")
+        for sn in self.sensors:
+            if len(sn.position) != self.dim:
+                raise ValueError(f"sensor {sn.name!r} position {sn.position} is not {self.dim}D")
+            axis, sign = NORMALS[sn.normal]
+            if self.dim == 2 and sn.normal[1] == "y":
+                raise ValueError(f"sensor {sn.name!r}: normal {sn.normal!r} does not exist in 2D (use x or z; "
+                                 f"z is the vertical)")
+            if self.dim == 2 and axis == 2:
+                axis = 1
+            if not self._on_face(sn.position, axis, sign, 0.5 * dx):
+                raise ValueError(f"sensor {sn.name!r} at {sn.position} with normal {sn.normal} is not on a solid "
+                                 f"face (a tank wall or a solid's face facing {sn.normal}, within dx/2): put it "
+                                 f"on the face, e.g. the underside of a plate with normal '-z'")
+        for fg in self.forces:
+            if len(fg.lo) != self.dim or len(fg.hi) != self.dim:
+                raise ValueError(f"force {fg.name!r} box {fg.lo}-{fg.hi} is not {self.dim}D")
+
+    def _on_face(self, p, axis: int, sign: int, tol: float) -> bool:
+        """Whether point p lies on a solid face with outward normal sign * e_axis (the tank's inner faces
+        included), within tol along the normal and inside the face's extent."""
+        faces = []
+        t = self.tank
+        if axis < self.dim - 1 or sign > 0:  # no tank face at the open top
+            faces.append((t.lo[axis] if sign > 0 else t.hi[axis], t))
+        for s in self.solids:
+            faces.append((s.hi[axis] if sign > 0 else s.lo[axis], s))
+        for level, box in faces:
+            if abs(p[axis] - level) <= tol and all(box.lo[a] - tol <= p[a] <= box.hi[a] + tol
+                                                   for a in range(self.dim) if a != axis):
+                return True
+        return False
 
     @property
     def h(self) -> float:
@@ -302,6 +411,9 @@ class Scene:
         d["solids"] = tuple(SolidBox(**b) for b in d.get("solids", ()))
         d["probes"] = tuple(PressureProbe(**p) for p in d.get("probes", ()))
         d["gauges"] = tuple(WaveGauge(**g) for g in d.get("gauges", ()))
+        d["fronts"] = tuple(SurgeFront(**g) for g in d.get("fronts", ()))
+        d["sensors"] = tuple(Sensor(**g) for g in d.get("sensors", ()))
+        d["forces"] = tuple(ForceGauge(**g) for g in d.get("forces", ()))
         d["material"] = Fluid(**d.get("material", {}))
         d["numerics"] = Numerics(**d.get("numerics", {}))
         return cls(**d)

@@ -26,7 +26,7 @@ from .kernels import SUPPORT
 from .operators import Operators
 from .particles import Particles
 from .pressure import PressureSolver
-from .probes import GaugeSampler, ProbeSampler
+from .probes import ForceSampler, LineSampler, ProbeSampler, warn_probes
 from .scene import Scene
 
 PAIR_MARGIN = 1.3  # pair capacity over the lattice neighbour count (room for compression and disorder)
@@ -114,14 +114,14 @@ class Simulation:
                                   hydrostatic_consistency=num.hydrostatic_consistency,
                                   wall_wet_ratio=num.wall_wet_ratio)
         self.integ = Integrator(pt, self.gravity, num.position_update)
-        self.probes = ProbeSampler(pt, self.grid, scene.probes, h=self.h, gravity=self.gravity)
-        self.gauges = GaugeSampler(pt, scene.gauges, h=self.h, dx=dx)
+        self.probes = ProbeSampler(pt, self.grid, scene.probes, h=self.h, gravity=self.gravity, mass=data.mass)
+        self.forces = ForceSampler(pt, scene, data, h=self.h, mass=data.mass, rho0=scene.material.rho0)
+        self.gauges = LineSampler(pt, scene)
         self.corrected = num.variant == "corrected"
         self.t = 0.0
         self.step_count = 0
         self._u_max = 0.0
-        self.last_probe = np.zeros(len(scene.probes))
-        self.last_gauge = np.zeros(len(scene.gauges))
+        self.samples = {"probes": np.zeros(0), "wet": np.zeros(0), "gauges": np.zeros(0), "forces": np.zeros(0)}
         self.last_stats: dict = {}
 
     # -- one step -------------------------------------------------------------------------------------------
@@ -175,12 +175,18 @@ class Simulation:
             raise PressureSolveError("the pressure solve did not converge", step=k, time=t + dt,
                                      iterations=info.iterations, residual=f"{info.residual:.3e}",
                                      tolerance=self.scene.numerics.cg_tol, unknowns=info.unknowns)
-        self.last_probe = self.probes.sample()
+        p_probe = self.probes.sample()
+        p_sensor, force = self.forces.sample(self.pairs)
+        self.samples["probes"] = np.concatenate([p_probe, p_sensor])
+        self.samples["wet"] = self.probes.last_wet
+        self.samples["forces"] = force
+        if k == 1:
+            warn_probes(self.scene, self.probes.last_wet)
         ops.pressure_acceleration(self.pairs)
         integ.corrector(dt)
         self._check_finite(k, t + dt, "corrector")
         self._u_max = integ.max_speed()
-        self.last_gauge = self.gauges.sample()
+        self.samples["gauges"] = self.gauges.sample()
         if self.scene.numerics.shifting > 0:
             ops.shift(self.candidates, self.scene.numerics.shifting, dt)
         ti.sync()
@@ -224,7 +230,7 @@ class Simulation:
             raise ValueError(f"snapshot_every={snapshot_every} must be a positive interval in seconds or None")
         writer = None
         if out is not None:
-            writer = RunWriter(out, self.scene, self.backend.as_dict(), self.probes.names, self.gauges.names,
+            writer = RunWriter(out, self.scene, self.backend.as_dict(), self.series_names(),
                                flush_every=flush_every, kinds=self.state_by_pid()["kind"],
                                float_dtype=self.particles._np_float(), resume=resume,
                                snapshot_every=snapshot_every)
@@ -240,7 +246,7 @@ class Simulation:
                     break
                 stats = self.step()
                 if writer is not None:
-                    writer.add_step(stats, self.t, self.last_probe, self.last_gauge)
+                    writer.add_step(stats, self.t, self.samples)
                     if self.t >= snap_next * (1 - 1e-12):
                         self._snapshot(writer)
                         snap_next = (math.floor(self.t / snapshot_every * (1 + 1e-12)) + 1) * snapshot_every
@@ -267,6 +273,11 @@ class Simulation:
                 self._snapshot(writer)
             writer.close(final=self.state_by_pid())
         return self
+
+    def series_names(self) -> dict:
+        """Names of the sampled series, by run-file group."""
+        return {"probes": self.probes.names + self.forces.names, "wet": self.probes.names,
+                "gauges": self.gauges.names, "forces": self.forces.force_names}
 
     def _snapshot(self, writer):
         state = self.state_by_pid()

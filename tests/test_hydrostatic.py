@@ -39,7 +39,7 @@ class Record:
                 s = self.sim.step()
                 self.t.append(s["t"])
                 self.speed.append(s["max_speed"])
-                self.bed.append(self.sim.last_probe[0])
+                self.bed.append(self.sim.samples["probes"][0])
                 if s["step"] % 25 == 0:
                     self._check_state()
         except SimulationError as e:
