@@ -1,4 +1,4 @@
-"""Command line: `python -m taisph scenes | run | bench` (see README)."""
+"""Command line: `python -m taisph scenes | run | bench | render | vtk` (see README)."""
 from __future__ import annotations
 
 import argparse
@@ -56,6 +56,26 @@ def _bench(args):
     return 0
 
 
+def _render(args):
+    from .render import RenderBackendError, render_snapshot
+
+    try:
+        files = render_snapshot(args.run_file, args.time, args.out, fields=args.field, window_size=args.size)
+    except RenderBackendError as e:  # nothing renders off screen here: one line saying what to install
+        raise ValueError(str(e)) from None
+    for file in files:
+        print(file)
+    return 0
+
+
+def _vtk(args):
+    from .vtk import export_run
+
+    pvd = export_run(args.run_file, args.out, compress=not args.no_compress)
+    print(pvd)
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m taisph", description="taisph: projection ISPH wave flume")
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -83,6 +103,20 @@ def main(argv=None) -> int:
     b.add_argument("--arch", choices=("auto", "cpu", "cuda"), default="auto")
     b.add_argument("--precision", choices=("auto", "f64", "f32"), default="auto")
     b.set_defaults(func=_bench)
+    rd = sub.add_parser("render", help="PNG pictures of a run file's snapshot (needs pyvista, off screen)")
+    rd.add_argument("run_file", metavar="RUN.h5")
+    rd.add_argument("--time", type=float, default=None,
+                    help="snapshot time (s), the nearest snapshot is drawn (default the last)")
+    rd.add_argument("--field", nargs="+", choices=("pressure", "speed"), default=["pressure", "speed"])
+    rd.add_argument("--size", type=int, nargs=2, default=(1200, 800), metavar=("WIDTH", "HEIGHT"),
+                    help="picture size in pixels")
+    rd.add_argument("--out", required=True, help="directory for the PNG files")
+    rd.set_defaults(func=_render)
+    vt = sub.add_parser("vtk", help="ParaView files: one .vtp per snapshot and a .pvd collection")
+    vt.add_argument("run_file", metavar="RUN.h5")
+    vt.add_argument("--out", required=True, help="directory for the .vtp and .pvd files")
+    vt.add_argument("--no-compress", action="store_true", help="write the arrays without zlib compression")
+    vt.set_defaults(func=_vtk)
     args = ap.parse_args(argv)
     try:
         return args.func(args)
