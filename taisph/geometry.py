@@ -32,6 +32,11 @@ class ParticleData:
     rho_open: np.ndarray  # (n,) kg/m^3, walls: density from the open space around them, were it full of water
     mass: float          # kg (per m in 2D), the same for every particle
     volume: float        # m^dim, mass / rho0
+    face: np.ndarray | None = None  # (n, dim) m, walls: offset to the wall face along its normal (zero for fluid)
+
+    def __post_init__(self):
+        if self.face is None:
+            self.face = np.zeros_like(self.x, dtype=np.float64)
 
     @property
     def n(self) -> int:
@@ -64,10 +69,14 @@ def estimate_particle_count(scene: Scene) -> int:
     return int(np.prod(outer))
 
 
-def kernel_sums(targets: np.ndarray, sources: np.ndarray, h: float, dim: int) -> np.ndarray:
-    """sum_j W(|x_i - x_j|) over sources within 2h of each target (numpy cell hashing, exact)."""
+def kernel_sums(targets: np.ndarray, sources: np.ndarray, h: float, dim: int, mode: str = "sum") -> np.ndarray:
+    """sum_j W(|x_i - x_j|) over sources within 2h of each target (numpy cell hashing, exact); mode "moment":
+    the first moment sum_j W(|x_i - x_j|) (x_j - x_i), shape (n, dim); "nearest": the distance to the nearest
+    source (inf beyond 2h)."""
+    moment, nearest = mode == "moment", mode == "nearest"
+    empty = np.zeros((len(targets), dim)) if moment else np.full(len(targets), np.inf if nearest else 0.0)
     if len(targets) == 0 or len(sources) == 0:
-        return np.zeros(len(targets))
+        return empty
     cell = SUPPORT * h
     lo = np.minimum(targets.min(0), sources.min(0)) - cell
     ns = np.floor((sources - lo) / cell).astype(np.int64)
@@ -77,7 +86,7 @@ def kernel_sums(targets: np.ndarray, sources: np.ndarray, h: float, dim: int) ->
     skey = ns @ strides
     order = np.argsort(skey, kind="stable")
     skey, src = skey[order], sources[order]
-    out = np.zeros(len(targets))
+    out = empty
     offsets = np.stack(np.meshgrid(*[[-1, 0, 1]] * dim, indexing="ij"), -1).reshape(-1, dim)
     for off in offsets:
         key = (nt + off) @ strides
@@ -90,8 +99,14 @@ def kernel_sums(targets: np.ndarray, sources: np.ndarray, h: float, dim: int) ->
             if not live.any():
                 break
             t = np.nonzero(live)[0]
-            r = np.linalg.norm(targets[t] - src[idx[t]], axis=1)
-            out[t] += w_np(r, h, dim)
+            d = src[idx[t]] - targets[t]
+            r = np.linalg.norm(d, axis=1)
+            if nearest:
+                out[t] = np.minimum(out[t], np.where(r <= cell, r, np.inf))
+            elif moment:
+                out[t] += w_np(r, h, dim)[:, None] * d
+            else:
+                out[t] += w_np(r, h, dim)
             k += 1
     return out
 
@@ -142,6 +157,13 @@ def build_particles(scene: Scene) -> ParticleData:
         near &= ~far_from_faces
     rho_open_wall = mass * kernel_sums(x_wall, grid[near], h, dim)
     rho_wall = mass * kernel_sums(x_wall, x_wall, h, dim) + rho_open_wall
+    # Wall face: unit normal n towards the open space around each wall particle (diagonal at a corner) times the
+    # particle's depth behind the face (nearest open site - dx/2: dx/2 for the first row).
+    m1 = kernel_sums(x_wall, grid[near], h, dim, mode="moment")
+    nrm = np.linalg.norm(m1, axis=1, keepdims=True)
+    n_wall = np.where(nrm > 0, m1 / np.where(nrm > 0, nrm, 1.0), 0.0)
+    depth = np.maximum(kernel_sums(x_wall, grid[near], h, dim, mode="nearest") - 0.5 * dx, 0.5 * dx)
+    face_wall = np.where(np.isfinite(depth)[:, None], n_wall * np.where(np.isfinite(depth), depth, 0.0)[:, None], 0.0)
     x = np.concatenate([x_fluid, x_wall])
     kind = np.concatenate([np.full(len(x_fluid), Kind.FLUID, np.int8), np.full(len(x_wall), Kind.WALL, np.int8)])
     rho_ref = np.concatenate([np.full(len(x_fluid), rho0), rho_wall])
@@ -149,7 +171,9 @@ def build_particles(scene: Scene) -> ParticleData:
     if len(x) > scene.numerics.max_particles:
         raise CapacityError(f"the scene has {len(x):,} particles, above max_particles = "
                             f"{scene.numerics.max_particles:,}: use a coarser dx or raise Numerics.max_particles")
-    return ParticleData(x=x, kind=kind, rho_ref=rho_ref, rho_open=rho_open, mass=mass, volume=mass / rho0)
+    face = np.concatenate([np.zeros_like(x_fluid, dtype=np.float64), face_wall])
+    return ParticleData(x=x, kind=kind, rho_ref=rho_ref, rho_open=rho_open, mass=mass, volume=mass / rho0,
+                        face=face)
 
 
 def neighbours_per_particle(dim: int, dx: float, radius: float) -> int:

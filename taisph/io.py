@@ -5,7 +5,8 @@ Layout (all SI):
                       ("running", "complete" or "error"), error (message, if any), created,
                       snapshot_every (s, NaN: no snapshots)
     /steps/<column>   one row per step: step, t, dt, cg_iters, cg_residual, n_unknown, max_speed,
-                      L_fallbacks, pair_fallbacks, rebuilds, wall_neighbour, wall_operators, wall_pressure, wall_step
+                      L_fallbacks, pair_fallbacks, rebuilds, wall_held (fluid particles the no-penetration
+                      constraint held off a wall), wall_neighbour, wall_operators, wall_pressure, wall_step
     /probes/t         s, sample times (one per step), shared by every series below
     /probes/<name>    Pa, one series per pressure probe and per sensor (Eqs. 21-22)
     /wet/<name>       wetness of each pressure probe, sum_j V_j W (1 in the water, ~0.5 on a face, 0 dry)
@@ -39,7 +40,7 @@ SERIES_GROUPS = ("probes", "wet", "gauges", "forces")
 STEP_COLUMNS = {
     "step": np.int64, "t": np.float64, "dt": np.float64, "cg_iters": np.int32, "cg_residual": np.float64,
     "n_unknown": np.int64, "max_speed": np.float64, "L_fallbacks": np.int64, "pair_fallbacks": np.int64,
-    "rebuilds": np.int32, "wall_neighbour": np.float64, "wall_operators": np.float64,
+    "rebuilds": np.int32, "wall_held": np.int64, "wall_neighbour": np.float64, "wall_operators": np.float64,
     "wall_pressure": np.float64, "wall_step": np.float64,
 }
 CHUNK = 1024

@@ -159,6 +159,35 @@ class Operators:
             self.pt.acc[i] = a
 
     @ti.kernel
+    def wall_contact(self, pairs: ti.template(), dt: float, margin: float) -> ti.i32:
+        """No penetration: a fluid particle's centre may not come nearer than `margin` to a wall face. For each
+        wall neighbour j (face offset f_j = depth n_j, see geometry) the part of the approach speed -u^{n+1}.n_j
+        that would take particle i from its distance `gap` to the face past the margin within the step,
+        max(0, -u.n - (gap - margin)/dt), is removed through acc (acc = pressure acceleration, u* in v, x = r*).
+        Returns the number of fluid particles so held."""
+        held = 0
+        for i in range(self.pt.n[None]):
+            if self.pt.kind[i] == Kind.FLUID:
+                u = self.pt.v[i] + dt * self.pt.acc[i]
+                du = ti.Vector.zero(float, self.dim)
+                xi = self.pt.x[i]
+                for k in range(pairs.start[i], pairs.start[i + 1]):
+                    j = pairs.j[k]
+                    if self.pt.kind[j] != Kind.FLUID:
+                        f = self.pt.face[j]
+                        depth = f.norm()
+                        if depth > 0.0:
+                            n = f / depth
+                            gap = (xi - self.pt.x[j]).dot(n) - depth
+                            excess = -(u + du).dot(n) - ti.max(gap - margin, 0.0) / dt
+                            if excess > 0.0:
+                                du += excess * n
+                if du.norm() > 0.0:
+                    self.pt.acc[i] += du / dt
+                    held += 1
+        return held
+
+    @ti.kernel
     def scalar_gradient(self, pairs: ti.template(), f: ti.template(), out: ti.template()):
         """grad f_i = sum_j V_j (f_j - f_i) gradW~_ij: exact for a linear f with the corrected variant."""
         for i in range(self.pt.n[None]):

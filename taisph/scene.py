@@ -227,8 +227,9 @@ class Numerics:
     pressure_gradient: str = "hybrid"   # "symmetric" (Eq. 18), "difference" or "hybrid" (see operators.py)
     wall_rows: str = "extrapolated"     # "extrapolated" (p_w from fluid p and rho g) or "fluid" (Sec. 2.4)
     wall_wet_ratio: float = 0.0         # extrapolated walls: unknown when rho_fluid >= ratio * rho_open (> 0)
+    wall_contact: float = 0.4           # no fluid centre nearer than this * dx to a wall face (0: off; operators)
     position_update: str = "trapezoid"  # "trapezoid" (Eq. 15) or "euler" (r^{n+1} = r^n + dt u^{n+1})
-    shifting: float = 0.0               # particle-shifting coefficient A (0: off; Skillen et al. 2013 use 1-6)
+    shifting: float = 4.0               # particle-shifting coefficient A (0: off; Skillen et al. 2013 use 1-6)
     hydrostatic_consistency: bool = True  # add sum_j c_ij rho0 g.x_ij to fluid rows (exact hydrostatics)
     source: str = "density"             # PPE source: "density" (Eq. 11) or "mixed" (div u*/dt + relaxed Eq. 11)
     density_relaxation: float = 1.5     # gain beta of the density source (1 = Eq. 11; see pressure.assemble)
@@ -243,6 +244,9 @@ class Numerics:
             if getattr(self, name) not in allowed:
                 raise ValueError(f"Numerics.{name}={getattr(self, name)!r} is not known: choose one of "
                                  f"{', '.join(allowed)}")
+        if not (isinstance(self.wall_contact, (int, float)) and 0 <= self.wall_contact < 0.5):
+            raise ValueError(f"Numerics.wall_contact={self.wall_contact!r} must be in [0, 0.5) (a fraction of dx; "
+                             f"0 turns the no-penetration constraint off, 0.5 would hold water resting on a wall)")
         for name in ("density_relaxation", "wall_wet_ratio", "shifting"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v >= 0):

@@ -43,7 +43,7 @@ def dam_break(dim: int = 2, a: float = 0.146, dx: float | None = None, width: fl
               material: Fluid | None = None, **numerics_overrides) -> Scene:
     """A water column a x 2a (m) released at t = 0 on a dry bed against the left wall of a tank 4a long and 3a
     high (Koshizuka & Oka 1996, a = 0.146 m; Martin & Moyce 1952 with n^2 = 2). In 3D the column spans the
-    tank's `width` (default a). dx defaults to a/20; t_end to T = t sqrt(2g/a) = 4, after the front reaches
+    tank's `width` (default a). dx defaults to a/20; t_end to T = t sqrt(2g/a) = 3.5, after the front reaches
     the far wall (T ~ 3.2).
 
     Front `front`: the surge front x on the bed, from the left wall (Z = front / a). Probe `wall` and sensor
@@ -58,7 +58,7 @@ def dam_break(dim: int = 2, a: float = 0.146, dx: float | None = None, width: fl
         raise ValueError(f"dx={dx!r} must resolve the column a = {a} m with at least 4 particles: use dx <= {a / 4:g}")
     g = (material or Fluid()).g
     if t_end is None:
-        t_end = 4.0 / (2 * g / a) ** 0.5 if g > 0 else 1.0
+        t_end = 3.5 / (2 * g / a) ** 0.5 if g > 0 else 1.0
     if numerics is None:
         numerics = Numerics(variant=variant, **numerics_overrides)
     else:

@@ -183,6 +183,9 @@ class Simulation:
         if k == 1:
             warn_probes(self.scene, self.probes.last_wet)
         ops.pressure_acceleration(self.pairs)
+        held = 0
+        if self.scene.numerics.wall_contact > 0:
+            held = int(ops.wall_contact(self.pairs, dt, self.scene.numerics.wall_contact * self.scene.dx))
         integ.corrector(dt)
         self._check_finite(k, t + dt, "corrector")
         self._u_max = integ.max_speed()
@@ -196,7 +199,7 @@ class Simulation:
         self.last_stats = dict(
             step=k, t=self.t, dt=dt, cg_iters=info.iterations, cg_residual=info.residual,
             n_unknown=info.unknowns, max_speed=self._u_max, L_fallbacks=l_fallbacks,
-            pair_fallbacks=info.symmetric_fallbacks, rebuilds=rebuilds,
+            pair_fallbacks=info.symmetric_fallbacks, rebuilds=rebuilds, wall_held=held,
             wall_neighbour=(c1 - c0) + (c3 - c2), wall_operators=(c2 - c1) + (c4 - c3) + (c6 - c5),
             wall_pressure=c5 - c4, wall_step=c6 - c0)
         return self.last_stats

@@ -98,3 +98,29 @@ def test_hydrostatic_demo_runs_and_writes_its_run_file(tmp_path):
     assert out.returncode == 0, out.stderr
     assert "bed probe" in out.stdout and "particle-steps/s" in out.stdout
     assert taisph.read_run(tmp_path / "demo" / "run.h5").attrs["status"] == "complete"
+
+
+def test_progress_line_refreshes_on_a_terminal_and_prints_plain_lines_in_a_log():
+    import io
+
+    from taisph.simulation import Progress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty = Tty()
+    p = Progress(1.0, stream=tty)
+    p.update(0.25, 10, 42, force=True)
+    p.update(0.5, 20, 40, force=True)
+    p.close()
+    text = tty.getvalue()
+    assert text.count("\r") == 2 and text.endswith("\n") and text.count("\n") == 1
+    assert "t = 0.5000/1 s" in text and "CG 40" in text and "steps/s" in text and "ETA" in text
+    log = io.StringIO()
+    p = Progress(1.0, stream=log, every_s=3600)
+    p.update(0.25, 10, 42)   # the first line comes at once
+    p.update(0.5, 20, 40)    # then one per every_s of wall time
+    p.update(1.0, 40, 40, force=True)
+    lines = log.getvalue().splitlines()
+    assert len(lines) == 2 and "\r" not in log.getvalue() and "ETA 0 s" in lines[-1]
