@@ -1,0 +1,94 @@
+"""Linear wave and wave-maker theory against the tabulated reference (tests/data, computed from the textbook
+formulas): dispersion, Biesel's piston transfer function, Madsen's second-order term, the paper's wave."""
+import math
+import pathlib
+
+import numpy as np
+import pytest
+
+from taisph.waves import (LinearWave, PistonMotion, SeriesMotion, flap_height_to_stroke, madsen_second_order,
+                          piston_height_to_stroke, ramp, wavenumber)
+
+DATA = pathlib.Path(__file__).parent / "data"
+
+
+def table(name):
+    return np.genfromtxt(DATA / name, delimiter=",", names=True)
+
+
+def test_dispersion_and_stroke_match_the_table():
+    tab = table("dispersion_and_stroke_h0.8_H0.125.csv")
+    for row in tab:
+        w = LinearWave(H=0.125, T=float(row["T_s"]), d=0.8)
+        assert w.k == pytest.approx(row["k_1_m"], rel=1e-7)
+        assert w.L == pytest.approx(row["L_m"], rel=1e-7)
+        assert w.c == pytest.approx(row["c_m_s"], rel=1e-7)
+        assert w.cg == pytest.approx(row["cg_m_s"], rel=1e-7)
+        assert w.ursell == pytest.approx(row["Ursell"], rel=1e-6)
+        assert piston_height_to_stroke(w.k * w.d) == pytest.approx(row["H_over_S_piston"], rel=1e-7)
+        assert madsen_second_order(0.125, 0.8, w.k) == pytest.approx(row["madsen_o2_m_for_H0125"], rel=1e-6)
+
+
+def test_transfer_functions_match_biesel_table_and_limits():
+    tab = table("biesel_transfer_functions.csv")
+    for row in tab:
+        kd = float(row["kh"])
+        assert piston_height_to_stroke(kd) == pytest.approx(row["H_over_S_piston"], rel=1e-6)
+        assert flap_height_to_stroke(kd) == pytest.approx(row["H_over_S_flap_bottom_hinged"], rel=1e-6)
+    assert piston_height_to_stroke(0.01) == pytest.approx(0.01, rel=1e-4)   # shallow water: H/S = kd
+    assert piston_height_to_stroke(20.0) == pytest.approx(2.0, rel=1e-6)    # deep water: H/S = 2
+
+
+def test_the_papers_wave():
+    ref = {r["quantity"].decode() if isinstance(r["quantity"], bytes) else r["quantity"]: r["value"]
+           for r in np.genfromtxt(DATA / "target_case_T1.4_h0.8_H0.125.csv", delimiter=",", names=True,
+                                  dtype=None, encoding="utf-8")}
+    p = PistonMotion(LinearWave(H=0.125, T=1.4, d=0.8))
+    assert p.wave.L == pytest.approx(ref["wavelength_L_m"], rel=1e-7)
+    assert p.wave.k * p.wave.d == pytest.approx(ref["kh"], rel=1e-7)
+    assert p.stroke == pytest.approx(ref["piston_full_stroke_S_m"], rel=1e-7)
+    assert madsen_second_order(0.125, 0.8, p.wave.k) == pytest.approx(
+        ref["Madsen_2nd_harmonic_paddle_amplitude_o2_m"], rel=1e-6)
+
+
+def test_piston_motion_starts_at_rest_follows_eq_27_after_the_ramp_and_velocity_is_its_derivative():
+    p = PistonMotion(LinearWave(H=0.125, T=1.4, d=0.8), ramp_periods=2)
+    assert p.displacement(0.0) == 0.0 and p.velocity(0.0) == 0.0
+    assert np.abs(p.displacement(np.linspace(0, 10, 1001))).max() <= 0.5 * p.stroke * (1 + 1e-12)
+    t = np.linspace(2 * 1.4, 6 * 1.4, 200)
+    w = 2 * math.pi / 1.4
+    s = p.stroke
+    # after the ramp, Eq. 27: S0 = -(S/2) cos(wt) about the rest position
+    np.testing.assert_allclose(p.displacement(t), -0.5 * s * np.cos(w * t), atol=1e-12)
+    np.testing.assert_allclose(p.velocity(t), 0.5 * s * w * np.sin(w * t), atol=1e-12)
+    tt = np.linspace(0, 4 * 1.4, 4001)
+    num = np.gradient(p.displacement(tt), tt)
+    np.testing.assert_allclose(p.velocity(tt)[1:-1], num[1:-1], atol=2e-4 * s * w)
+    p2 = PistonMotion(LinearWave(H=0.125, T=1.4, d=0.8), ramp_periods=2, second_order=True)
+    assert p2.o2 == pytest.approx(-0.00053458327, rel=1e-6)
+    num2 = np.gradient(p2.displacement(tt), tt)
+    np.testing.assert_allclose(p2.velocity(tt)[1:-1], num2[1:-1], atol=2e-4 * s * w)
+
+
+def test_ramp_is_smooth_and_bounded():
+    r, dr = ramp(np.linspace(-1, 5, 601), 2.0)
+    assert r.min() == 0.0 and r.max() == 1.0 and np.all(np.diff(r) >= 0) and np.all(dr >= 0)
+
+
+def test_breaking_and_invalid_waves_are_clear_errors():
+    with pytest.raises(ValueError, match="breaks by steepness.*Miche"):
+        PistonMotion(LinearWave(H=0.5, T=1.4, d=0.8))
+    with pytest.raises(ValueError, match="must all be positive"):
+        wavenumber(1.4, -0.8)
+    with pytest.raises(ValueError, match="Madsen"):
+        PistonMotion(LinearWave(H=0.05, T=8.0, d=0.3), second_order=True)
+
+
+def test_series_motion_interpolates_and_rejects_bad_series():
+    m = SeriesMotion(t=(0.0, 1.0, 2.0), x=(0.0, 0.1, 0.0))
+    assert m.displacement(0.5) == pytest.approx(0.05) and m.velocity(0.5) == pytest.approx(0.1)
+    assert m.velocity(1.5) == pytest.approx(-0.1) and m.velocity(3.0) == 0.0 and m.displacement(3.0) == 0.0
+    with pytest.raises(ValueError, match="increase strictly"):
+        SeriesMotion(t=(0.0, 0.0, 1.0), x=(0, 0, 0))
+    with pytest.raises(ValueError, match="non-finite"):
+        SeriesMotion(t=(0.0, 1.0), x=(0, float("nan")))
