@@ -130,7 +130,8 @@ def build_particles(scene: Scene) -> ParticleData:
     interior = np.stack(np.meshgrid(*inside, indexing="ij"), -1).reshape(-1, dim).all(axis=1)
     tol = 1e-9 * dx
     in_solid = np.zeros(len(grid), bool)
-    for s in scene.solids:
+    boxes = list(scene.solids) + ([scene.paddle_box()] if scene.wave_maker is not None else [])
+    for s in boxes:
         in_solid |= _in_box(grid, s.lo, s.hi, tol)
     in_solid &= interior
     in_fluid = np.zeros(len(grid), bool)
@@ -152,7 +153,7 @@ def build_particles(scene: Scene) -> ParticleData:
         for a in range(dim):
             far_from_faces &= (grid[:, a] > tank.lo[a] + SUPPORT * h) & \
                               ((a == dim - 1) | (grid[:, a] < tank.hi[a] - SUPPORT * h))
-        for s in scene.solids:
+        for s in boxes:
             far_from_faces &= ~_in_box(grid, np.asarray(s.lo) - SUPPORT * h, np.asarray(s.hi) + SUPPORT * h, 0)
         near &= ~far_from_faces
     rho_open_wall = mass * kernel_sums(x_wall, grid[near], h, dim)
@@ -165,7 +166,11 @@ def build_particles(scene: Scene) -> ParticleData:
     depth = np.maximum(kernel_sums(x_wall, grid[near], h, dim, mode="nearest") - 0.5 * dx, 0.5 * dx)
     face_wall = np.where(np.isfinite(depth)[:, None], n_wall * np.where(np.isfinite(depth), depth, 0.0)[:, None], 0.0)
     x = np.concatenate([x_fluid, x_wall])
-    kind = np.concatenate([np.full(len(x_fluid), Kind.FLUID, np.int8), np.full(len(x_wall), Kind.WALL, np.int8)])
+    kind_wall = np.full(len(x_wall), Kind.WALL, np.int8)
+    if scene.wave_maker is not None:
+        pad = scene.paddle_box()
+        kind_wall[_in_box(x_wall, pad.lo, pad.hi, tol) & interior[is_wall]] = Kind.MOVING_WALL
+    kind = np.concatenate([np.full(len(x_fluid), Kind.FLUID, np.int8), kind_wall])
     rho_ref = np.concatenate([np.full(len(x_fluid), rho0), rho_wall])
     rho_open = np.concatenate([np.full(len(x_fluid), rho0), rho_open_wall])
     if len(x) > scene.numerics.max_particles:

@@ -44,7 +44,7 @@ class Integrator:
                 ti.atomic_max(dmax, dt * u.norm())
                 if not (u.dot(u) + self.pt.x[i].dot(self.pt.x[i]) < FINITE_LIMIT):
                     ti.atomic_max(self.bad[None], i + 1)
-            else:
+            elif self.pt.kind[i] != Kind.MOVING_WALL:  # a paddle keeps its prescribed velocity
                 self.pt.v[i] = ti.Vector.zero(float, self.dim)
         return dmax
 
@@ -64,8 +64,38 @@ class Integrator:
                 s = u.dot(u) + x.dot(x)
                 if not (s < FINITE_LIMIT) or not (ti.abs(self.pt.p[i]) < FINITE_LIMIT):
                     ti.atomic_max(self.bad[None], i + 1)
-            else:
+            elif self.pt.kind[i] != Kind.MOVING_WALL:
                 self.pt.v[i] = ti.Vector.zero(float, self.dim)
+
+    @ti.kernel
+    def place_moving_walls(self, offset: float, speed: float) -> float:
+        """Moving-wall (paddle) particles to x_rest + offset e_x with velocity speed e_x; returns the largest
+        displacement."""
+        dmax = 0.0
+        for i in range(self.pt.n[None]):
+            if self.pt.kind[i] == Kind.MOVING_WALL:
+                x = self.pt.x_rest[i]
+                x[0] += offset
+                ti.atomic_max(dmax, (x - self.pt.x[i]).norm())
+                self.pt.x[i] = x
+                v = ti.Vector.zero(float, self.dim)
+                v[0] = speed
+                self.pt.v[i] = v
+        return dmax
+
+    @ti.kernel
+    def damp(self, dt: float, x0: float, x1: float, sigma_max: float) -> ti.i32:
+        """Damping zone (absorbing beach): fluid velocity with x0 < x multiplied by exp(-sigma dt),
+        sigma = sigma_max ((x - x0)/(x1 - x0))^2 (grows smoothly from 0). Returns the particles damped."""
+        count = 0
+        for i in range(self.pt.n[None]):
+            if self.pt.kind[i] == Kind.FLUID:
+                s = (self.pt.x[i][0] - x0) / (x1 - x0)
+                if s > 0.0:
+                    s = ti.min(s, 1.0)
+                    self.pt.v[i] *= ti.exp(-sigma_max * s * s * dt)
+                    count += 1
+        return count
 
     @ti.kernel
     def max_speed(self) -> float:

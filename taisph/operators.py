@@ -161,7 +161,7 @@ class Operators:
     @ti.kernel
     def wall_contact(self, pairs: ti.template(), dt: float, margin: float) -> ti.i32:
         """No penetration: a fluid particle's centre may not come nearer than `margin` to a wall face. For each
-        wall neighbour j (face offset f_j = depth n_j, see geometry) the part of the approach speed -u^{n+1}.n_j
+        wall neighbour j (face offset f_j = depth n_j, see geometry) the part of the approach speed -(u^{n+1} - u_j).n_j
         that would take particle i from its distance `gap` to the face past the margin within the step,
         max(0, -u.n - (gap - margin)/dt), is removed through acc (acc = pressure acceleration, u* in v, x = r*).
         Returns the number of fluid particles so held."""
@@ -179,7 +179,7 @@ class Operators:
                         if depth > 0.0:
                             n = f / depth
                             gap = (xi - self.pt.x[j]).dot(n) - depth
-                            excess = -(u + du).dot(n) - ti.max(gap - margin, 0.0) / dt
+                            excess = -(u + du - self.pt.v[j]).dot(n) - ti.max(gap - margin, 0.0) / dt
                             if excess > 0.0:
                                 du += excess * n
                 if du.norm() > 0.0:

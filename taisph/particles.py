@@ -9,7 +9,7 @@ import taichi as ti
 
 from .geometry import ParticleData
 
-PERSISTENT = ("x", "v", "p", "rho_ref", "rho_open", "face", "kind", "pid")
+PERSISTENT = ("x", "v", "p", "rho_ref", "rho_open", "face", "x_rest", "kind", "pid")
 
 
 @ti.data_oriented
@@ -32,6 +32,7 @@ class Particles:
         self.rho_open = scal()  # kg/m^3, walls: fluid-only reference density (see geometry)
         self.rho_fluid = scal() # kg/m^3, fluid-only summation density at r*
         self.face = vec()       # m, walls: offset to the wall face along the normal (see geometry), zero for fluid
+        self.x_rest = vec()     # m, rest position (moving walls follow x_rest + S(t) e_x)
         self.kind = scal(ti.i32)   # Kind
         self.pid = scal(ti.i32)    # original particle index, stable across reorders
         self.unknown = scal(ti.i32)  # 1: pressure unknown of the PPE, 0: Dirichlet p = 0 (free surface)
@@ -64,6 +65,7 @@ class Particles:
         self.rho_ref.from_numpy(padded(data.rho_ref.astype(np.float64)).astype(self._np_float()))
         self.rho_open.from_numpy(padded(data.rho_open.astype(np.float64)).astype(self._np_float()))
         self.face.from_numpy(padded(np.asarray(data.face, np.float64)).astype(self._np_float()))
+        self.x_rest.from_numpy(padded(data.x.astype(np.float64)).astype(self._np_float()))
         self.kind.from_numpy(padded(data.kind.astype(np.int32)))
         self.pid.from_numpy(padded(np.arange(n, dtype=np.int32), -1))
 

@@ -60,6 +60,8 @@ class PressureSolver:
         self.wet_ratio = float(wall_wet_ratio)
         self.hydro_consistent = bool(hydrostatic_consistency)
         self.rho_g = ti.Vector([rho0 * g for g in gravity])
+        self.rho0_ = float(rho0)
+        self.wall_acc = ti.Vector.field(len(gravity), float, shape=())  # m/s^2, acceleration of moving walls
         self.gravity = ti.Vector(list(gravity))
         cap = particles.capacity
         self.coef = ti.field(float, shape=pair_capacity)   # c_ij of the stored pairs
@@ -151,6 +153,7 @@ class PressureSolver:
             dsum = 0.0
             div = 0.0
             ext = 0.0
+            ext_acc = 0.0
             for k in range(pairs.start[i], pairs.start[i + 1]):
                 j = pairs.j[k]
                 wall_j = self.pt.kind[j] != Kind.FLUID
@@ -163,6 +166,7 @@ class PressureSolver:
                 self.coef[k] = c
                 dsum += c
                 ext += c * self.rho_g.dot(x_ij)
+                ext_acc += c * self.wall_acc[None].dot(x_ij)
                 if fb:
                     ti.atomic_add(self.fallbacks[None], 1)
                 if ti.static(self.mixed):
@@ -179,6 +183,8 @@ class PressureSolver:
             if self.pt.unknown[i]:
                 if ti.static(self.extrapolated) and wall_i:
                     rhs = ext
+                    if self.pt.kind[i] == Kind.MOVING_WALL:  # Adami et al. 2012: p_w from rho0 (g - a_w)
+                        rhs -= self.rho0_ * ext_acc
                 else:
                     if ti.static(self.mixed):
                         excess = self.pt.rho_n[i] - self.pt.rho_ref[i]

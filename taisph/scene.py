@@ -9,6 +9,8 @@ import json
 import math
 from dataclasses import asdict, dataclass, field, fields, replace
 
+import numpy as np
+
 VARIANTS = {
     "standard": "plain kernel gradient (Shao & Lo 2003)",
     "corrected": "Khayyer's corrected kernel gradient L_i grad W, Eqs. (16)-(19) of Zheng et al. 2014",
@@ -198,6 +200,55 @@ class ForceGauge:
 
 
 @dataclass(frozen=True)
+class WaveMaker:
+    """A piston paddle: a block of moving wall particles [x - thickness, x] (x: the rest position of its face,
+    m) over the tank's full height and width, moving along +x by S(t). Linear theory (Eqs. 23-27, Biesel's H/S,
+    a ramp over `ramp_periods`, optionally Madsen's second-order term) for a wave of height H (m) and period
+    T (s) in the scene's still-water depth; or, with `series_t`/`series_x` (s, m), the given displacement
+    series. ``thickness`` None: the tank's wall layers."""
+
+    x: float                       # m, rest position of the paddle face
+    H: float = 0.125               # m
+    T: float = 1.4                 # s
+    ramp_periods: float = 2.0
+    second_order: bool = False
+    series_t: tuple = ()           # s
+    series_x: tuple = ()           # m
+    thickness: float | None = None  # m
+
+    def __post_init__(self):
+        object.__setattr__(self, "series_t", tuple(float(v) for v in self.series_t))
+        object.__setattr__(self, "series_x", tuple(float(v) for v in self.series_x))
+        if self.thickness is not None and not self.thickness > 0:
+            raise ValueError(f"WaveMaker.thickness={self.thickness!r} must be a positive length (m) or None")
+
+    def motion(self, depth: float, g: float):
+        """The paddle motion (displacement(t), velocity(t) in m, m/s); raises ValueError for a breaking wave."""
+        from .waves import LinearWave, PistonMotion, SeriesMotion
+
+        if self.series_t or self.series_x:
+            return SeriesMotion(self.series_t, self.series_x)
+        return PistonMotion(LinearWave(H=self.H, T=self.T, d=depth, g=g), ramp_periods=self.ramp_periods,
+                            second_order=self.second_order)
+
+
+@dataclass(frozen=True)
+class DampingZone:
+    """An absorbing zone: fluid velocity with x0 < x is damped by exp(-sigma dt), sigma = sigma_max
+    ((x - x0)/(x1 - x0))^2, growing smoothly from 0 at x0 to sigma_max (1/s) at x1 and beyond (m)."""
+
+    x0: float
+    x1: float
+    sigma_max: float = 10.0  # 1/s
+
+    def __post_init__(self):
+        if not self.x1 > self.x0:
+            raise ValueError(f"DampingZone: x1={self.x1} must be beyond x0={self.x0} (m)")
+        if not self.sigma_max > 0:
+            raise ValueError(f"DampingZone.sigma_max={self.sigma_max} must be positive (1/s)")
+
+
+@dataclass(frozen=True)
 class Fluid:
     rho0: float = 1000.0   # kg/m^3, reference density of water
     nu: float = 1.0e-6     # m^2/s, laminar kinematic viscosity
@@ -284,6 +335,8 @@ class Scene:
     fronts: tuple[SurgeFront, ...] = ()
     sensors: tuple[Sensor, ...] = ()
     forces: tuple[ForceGauge, ...] = ()
+    wave_maker: WaveMaker | None = None
+    damping: DampingZone | None = None
     material: Fluid = field(default_factory=Fluid)
     numerics: Numerics = field(default_factory=Numerics)
     t_end: float = 1.0                      # s, simulated time of a run
@@ -366,6 +419,52 @@ class Scene:
         for fg in self.forces:
             if len(fg.lo) != self.dim or len(fg.hi) != self.dim:
                 raise ValueError(f"force {fg.name!r} box {fg.lo}-{fg.hi} is not {self.dim}D")
+        if self.wave_maker is not None:
+            self._check_wave_maker(tol)
+        if self.damping is not None and not (self.tank.lo[0] - tol <= self.damping.x0 < self.tank.hi[0]):
+            raise ValueError(f"damping zone x0 = {self.damping.x0} m lies outside the tank "
+                             f"{self.tank.lo[0]}-{self.tank.hi[0]} m")
+
+    @property
+    def still_water_depth(self) -> float:
+        """Depth of the still water (m): the top of the highest fluid block above the bed."""
+        return max(b.hi[-1] for b in self.fluid) - self.tank.lo[-1]
+
+    def paddle_box(self) -> Box:
+        wm = self.wave_maker
+        th = self.wall_layers * self.dx if wm.thickness is None else wm.thickness
+        lo = (wm.x - th,) + tuple(self.tank.lo[1:])
+        hi = (wm.x,) + tuple(self.tank.hi[1:])
+        return Box(lo, hi)
+
+    def _check_wave_maker(self, tol):
+        wm = self.wave_maker
+        box = self.paddle_box()
+        if box.lo[0] < self.tank.lo[0] - tol:
+            raise ValueError(f"the paddle [{box.lo[0]:g}, {wm.x:g}] m starts before the tank's left end "
+                             f"{self.tank.lo[0]} m: move the paddle face to x >= {self.tank.lo[0] + box.size[0]:g}")
+        motion = wm.motion(self.still_water_depth, self.material.g)   # raises for a breaking wave
+        t = np.linspace(0.0, self.t_end, 20001)
+        s = np.asarray(motion.displacement(t))
+        back, fwd = -float(s.min()), float(s.max())
+        room = box.lo[0] - self.tank.lo[0]
+        if back > room + tol:
+            raise ValueError(f"the paddle moves {back:.4f} m back but the tank leaves {room:.4f} m behind it: "
+                             f"put the paddle face at x >= {self.tank.lo[0] + box.size[0] + back:.4f} m")
+        water_end = min((b.hi[0] for b in self.fluid), default=self.tank.hi[0])
+        if fwd > 0.5 * (water_end - wm.x):
+            raise ValueError(f"the paddle stroke reaches {fwd:.4f} m forward, over half the water's length "
+                             f"{water_end - wm.x:.4f} m in front of it: the flume is too short for this stroke")
+        if wm.series_t == () and not wm.T > 0:
+            raise ValueError(f"WaveMaker.T={wm.T} must be a positive period (s)")
+        for i, b in enumerate(self.fluid):
+            if b.overlaps(box, tol):
+                raise ValueError(f"fluid[{i}] {b.lo}-{b.hi} overlaps the paddle {box.lo}-{box.hi}: start the water "
+                                 f"at the paddle face x = {wm.x:g} m")
+        crest = self.still_water_depth + (wm.H if not wm.series_t else 0.0)
+        if crest > self.tank.size[-1] - tol:
+            raise ValueError(f"the tank ({self.tank.size[-1]:g} m high) cannot hold depth "
+                             f"{self.still_water_depth:g} m plus the wave height {wm.H:g} m: raise the tank")
 
     def _on_face(self, p, axis: int, sign: int, tol: float) -> bool:
         """Whether point p lies on a solid face with outward normal sign * e_axis (the tank's inner faces
@@ -418,6 +517,10 @@ class Scene:
         d["fronts"] = tuple(SurgeFront(**g) for g in d.get("fronts", ()))
         d["sensors"] = tuple(Sensor(**g) for g in d.get("sensors", ()))
         d["forces"] = tuple(ForceGauge(**g) for g in d.get("forces", ()))
+        if d.get("wave_maker") is not None:
+            d["wave_maker"] = WaveMaker(**d["wave_maker"])
+        if d.get("damping") is not None:
+            d["damping"] = DampingZone(**d["damping"])
         d["material"] = Fluid(**d.get("material", {}))
         d["numerics"] = Numerics(**d.get("numerics", {}))
         return cls(**d)

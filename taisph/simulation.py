@@ -118,6 +118,9 @@ class Simulation:
         self.forces = ForceSampler(pt, scene, data, h=self.h, mass=data.mass, rho0=scene.material.rho0)
         self.gauges = LineSampler(pt, scene)
         self.corrected = num.variant == "corrected"
+        self.motion = None
+        if scene.wave_maker is not None:
+            self.motion = scene.wave_maker.motion(scene.still_water_depth, scene.material.g)
         self.t = 0.0
         self.step_count = 0
         self._u_max = 0.0
@@ -149,6 +152,8 @@ class Simulation:
         ops.viscous_acceleration(self.candidates)
         dmax = integ.predictor(dt)
         self._check_finite(k, t, "predictor")
+        if self.motion is not None:  # the paddle at t^{n+1} for the projection
+            dmax = max(dmax, self._move_paddle(t + dt))
         ti.sync()
         c2 = _time.perf_counter()
         rebuilds = 0
@@ -188,6 +193,9 @@ class Simulation:
             held = int(ops.wall_contact(self.pairs, dt, self.scene.numerics.wall_contact * self.scene.dx))
         integ.corrector(dt)
         self._check_finite(k, t + dt, "corrector")
+        if self.scene.damping is not None:
+            dz = self.scene.damping
+            integ.damp(dt, dz.x0, dz.x1, dz.sigma_max)
         self._u_max = integ.max_speed()
         self.samples["gauges"] = self.gauges.sample()
         if self.scene.numerics.shifting > 0:
@@ -203,6 +211,18 @@ class Simulation:
             wall_neighbour=(c1 - c0) + (c3 - c2), wall_operators=(c2 - c1) + (c4 - c3) + (c6 - c5),
             wall_pressure=c5 - c4, wall_step=c6 - c0)
         return self.last_stats
+
+    def _move_paddle(self, t: float) -> float:
+        """Place the paddle at S(t) with velocity U(t) and hand its acceleration to the wall rows of the PPE;
+        returns the largest paddle-particle displacement."""
+        m = self.motion
+        s, u = float(m.displacement(t)), float(m.velocity(t))
+        e = 1e-5
+        a = (float(m.velocity(t + e)) - float(m.velocity(max(t - e, 0.0)))) / (t + e - max(t - e, 0.0))
+        acc = [0.0] * self.scene.dim
+        acc[0] = a
+        self.ppe.wall_acc[None] = acc
+        return float(self.integ.place_moving_walls(s, u))
 
     def _check_finite(self, step, time, phase):
         bad = int(self.integ.bad_in[None]) or int(self.integ.bad[None])
