@@ -158,13 +158,14 @@ def build_particles(scene: Scene) -> ParticleData:
         near &= ~far_from_faces
     rho_open_wall = mass * kernel_sums(x_wall, grid[near], h, dim)
     rho_wall = mass * kernel_sums(x_wall, x_wall, h, dim) + rho_open_wall
-    # Wall face: unit normal n towards the open space around each wall particle (diagonal at a corner) times the
-    # particle's depth behind the face (nearest open site - dx/2: dx/2 for the first row).
-    m1 = kernel_sums(x_wall, grid[near], h, dim, mode="moment")
-    nrm = np.linalg.norm(m1, axis=1, keepdims=True)
-    n_wall = np.where(nrm > 0, m1 / np.where(nrm > 0, nrm, 1.0), 0.0)
-    depth = np.maximum(kernel_sums(x_wall, grid[near], h, dim, mode="nearest") - 0.5 * dx, 0.5 * dx)
-    face_wall = np.where(np.isfinite(depth)[:, None], n_wall * np.where(np.isfinite(depth), depth, 0.0)[:, None], 0.0)
+    # Wall faces for the no-penetration constraint. A paddle sweeps the space it starts in, so static walls see the paddle's sites as open (the bed under its
+    # stroke must hold water off once the paddle has moved back); the paddle's own particles see it as solid.
+    face_wall = _wall_faces(x_wall, grid[near], h, dim, dx)
+    if scene.wave_maker is not None:
+        pad = scene.paddle_box()
+        in_pad = _in_box(grid, pad.lo, pad.hi, tol) & interior
+        static = ~(_in_box(x_wall, pad.lo, pad.hi, tol) & interior[is_wall])
+        face_wall[static] = _wall_faces(x_wall[static], grid[near | in_pad], h, dim, dx)
     x = np.concatenate([x_fluid, x_wall])
     kind_wall = np.full(len(x_wall), Kind.WALL, np.int8)
     if scene.wave_maker is not None:
@@ -179,6 +180,22 @@ def build_particles(scene: Scene) -> ParticleData:
     face = np.concatenate([np.zeros_like(x_fluid, dtype=np.float64), face_wall])
     return ParticleData(x=x, kind=kind, rho_ref=rho_ref, rho_open=rho_open, mass=mass, volume=mass / rho0,
                         face=face)
+
+
+def _wall_faces(x_wall, x_open, h, dim, dx):
+    """The face offset of each wall particle for the no-penetration constraint: the unit normal towards the open
+    space around it (diagonal at a corner) times its depth behind the face (nearest open site - dx/2). Zero for a
+    particle with no open site within 2h, or with open space on opposite sides (the middle layer of a paddle or
+    plate 3 layers thick), whose moment cancels to round-off and would give a normal pointing anywhere."""
+    if len(x_wall) == 0:
+        return np.zeros((0, dim))
+    m1 = kernel_sums(x_wall, x_open, h, dim, mode="moment")
+    nrm = np.linalg.norm(m1, axis=1, keepdims=True)
+    has_face = nrm > 1e-6 * nrm.max()
+    n_wall = np.where(has_face, m1 / np.where(has_face, nrm, 1.0), 0.0)
+    depth = np.maximum(kernel_sums(x_wall, x_open, h, dim, mode="nearest") - 0.5 * dx, 0.5 * dx)
+    ok = np.isfinite(depth)[:, None] & has_face
+    return np.where(ok, n_wall * np.where(np.isfinite(depth), depth, 0.0)[:, None], 0.0)
 
 
 def neighbours_per_particle(dim: int, dx: float, radius: float) -> int:

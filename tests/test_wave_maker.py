@@ -56,3 +56,33 @@ def test_bad_flumes_are_refused_before_any_compute():
               fluid=(FluidBlock(lo=(0.24, 0), hi=(0.3, 0.8)),), wave_maker=WaveMaker(x=0.24), t_end=10.0)
     with pytest.raises(ValueError, match="x1=.* must be beyond"):
         DampingZone(3.0, 2.0)
+
+
+def test_middle_layer_of_a_paddle_has_no_face_and_the_bed_under_its_stroke_faces_up():
+    from taisph.geometry import build_particles
+
+    sc = flume()
+    d = build_particles(sc)
+    mid = (d.kind == Kind.MOVING_WALL) & np.isclose(d.x[:, 0], 0.18) & np.isclose(d.x[:, 1], 0.5)
+    front = (d.kind == Kind.MOVING_WALL) & np.isclose(d.x[:, 0], 0.22) & np.isclose(d.x[:, 1], 0.5)
+    assert np.all(d.face[mid] == 0)  # open space on both sides: no normal (it would be round-off)
+    np.testing.assert_allclose(d.face[front], [[0.02, 0.0]], atol=1e-12)
+    under = (d.kind == Kind.WALL) & np.isclose(d.x[:, 0], 0.22) & np.isclose(d.x[:, 1], -0.02)
+    np.testing.assert_allclose(d.face[under], [[0.0, 0.02]], atol=1e-12)  # faces the space the paddle sweeps
+
+
+def test_still_water_stays_still_beside_a_paddle_held_off_the_lattice(backend):
+    """Regression: a paddle moved by 0.3 dx and held still used to start a contact-line instability (0.4 m/s by
+    3 s, docs/stability.md item 11); the no-penetration constraint then used round-off normals of its middle
+    layer. Now the speed stays at the still-water level."""
+    off = -0.3 * 0.04
+    sc = Scene(name="held", dim=2, dx=0.04, tank=Tank(lo=(0, 0), hi=(1.2, 1.2)),
+               fluid=(FluidBlock(lo=(0.24, 0), hi=(1.2, 0.8)),),
+               wave_maker=WaveMaker(x=0.24, series_t=(0.0, 1.0, 100.0), series_x=(0.0, off, off)), t_end=3.0)
+    sim = Simulation(sc)
+    top = 0.0
+    while sim.t < 3.0:
+        speed = sim.step()["max_speed"]
+        if sim.t > 2.0:  # a second after the paddle stopped
+            top = max(top, speed)
+    assert top < 0.05, top
