@@ -43,13 +43,11 @@ class Progress:
         self.wall0 = _time.perf_counter()
         self.every = 0.25 if self.tty else every_s
         self.last = -math.inf
-        self.steps0 = None
+        self.steps0 = None  # the step before the first update: steps/s counts this run's steps only
         self.shown = False
 
     def line(self, t: float, step: int, cg: int) -> str:
         el = _time.perf_counter() - self.wall0
-        if self.steps0 is None:
-            self.steps0 = step - 1
         rate = (step - self.steps0) / el if el > 0 else 0.0
         done = t - self.t0
         eta = max(0.0, el * (self.t_end - t) / done) if done > 0 else math.inf
