@@ -64,7 +64,7 @@ def _in_box(x: np.ndarray, lo, hi, tol: float) -> np.ndarray:
 
 def estimate_particle_count(scene: Scene) -> int:
     """Particle count from sizes alone (before generating anything), for the capacity guard."""
-    dx, layers, dim = scene.dx, scene.wall_layers, scene.dim
+    dx, layers = scene.dx, scene.wall_layers
     outer = [s / dx + 2 * layers for s in scene.tank.size[:-1]] + [scene.tank.size[-1] / dx + layers]
     return int(np.prod(outer))
 

@@ -55,6 +55,7 @@ class RunWriter:
         self._probe_rows: list[np.ndarray] = []
         # the sampled series: group -> names; /probes/t is the sample time of every group
         self.series = {g: list(series.get(g, ())) for g in SERIES_GROUPS}
+        self.last_snapshot_step: int | None = None
         self.columns = [("probes", "t")] + [(g, n) for g in SERIES_GROUPS for n in self.series[g]]
         if resume:
             self.f = h5py.File(self.path, "a", libver="latest")
@@ -111,6 +112,7 @@ class RunWriter:
         g["t"].resize((k + 1,))
         g["t"][k] = t
         self.f.flush()
+        self.last_snapshot_step = int(step)
 
     def add_step(self, stats: dict, t_probe: float, values: dict):
         """One step's statistics and samples; `values` maps each group to its values in the order of names."""

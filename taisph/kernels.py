@@ -65,6 +65,19 @@ def dwdr_cubic(r, h_inv, a_d):
     return a_d * d * h_inv
 
 
+EPS_R = 1e-12  # m, pairs closer than this have no direction (only coincident particles)
+
+
+@ti.func
+def grad_w_cubic(x_ij, h_inv, a_d):
+    """grad_i W_ij = dW/dr x_ij / r_ij (zero for coincident particles)."""
+    r = x_ij.norm()
+    g = ti.Vector.zero(float, x_ij.n)
+    if r > EPS_R:
+        g = dwdr_cubic(r, h_inv, a_d) / r * x_ij
+    return g
+
+
 def lattice_offsets(dim: int, dx: float, radius: float) -> np.ndarray:
     """Offsets (m) of the cubic lattice of spacing dx that lie strictly within `radius` of the origin."""
     n = int(math.ceil(radius / dx))

@@ -8,10 +8,9 @@ The variant is compiled in: ``standard`` uses grad W (Shao & Lo 2003), ``correct
 
 import taichi as ti
 
-from .kernels import alpha, dwdr_cubic, w_cubic
+from .kernels import alpha, grad_w_cubic, w_cubic
 from .kinds import Kind
 
-EPS_R = 1e-12  # m, pairs closer than this have no direction (only coincident particles)
 
 
 @ti.data_oriented
@@ -37,11 +36,7 @@ class Operators:
     @ti.func
     def grad_w(self, x_ij):
         """grad_i W_ij = dW/dr * x_ij / r_ij."""
-        r = x_ij.norm()
-        g = ti.Vector.zero(float, self.dim)
-        if r > EPS_R:
-            g = dwdr_cubic(r, self.h_inv, self.a_d) / r * x_ij
-        return g
+        return grad_w_cubic(x_ij, self.h_inv, self.a_d)
 
     @ti.func
     def grad_w_tilde(self, i, x_ij):

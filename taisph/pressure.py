@@ -22,9 +22,8 @@ from dataclasses import dataclass
 
 import taichi as ti
 
-from .kernels import alpha, dwdr_cubic
+from .kernels import EPS_R, alpha, dwdr_cubic, grad_w_cubic
 from .kinds import Kind
-from .operators import EPS_R
 
 
 @dataclass
@@ -170,8 +169,7 @@ class PressureSolver:
                 if fb:
                     ti.atomic_add(self.fallbacks[None], 1)
                 if ti.static(self.mixed):
-                    r = x_ij.norm()
-                    g = dwdr_cubic(r, self.h_inv, self.a_d) / ti.max(r, EPS_R) * x_ij
+                    g = grad_w_cubic(x_ij, self.h_inv, self.a_d)
                     if ti.static(self.corrected):
                         g = self.pt.L[i] @ g
                     vj = self.pt.v[j]

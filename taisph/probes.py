@@ -21,11 +21,10 @@ import warnings
 import numpy as np
 import taichi as ti
 
-from .kernels import SUPPORT, alpha, dwdr_cubic, w_cubic
+from .kernels import SUPPORT, alpha, grad_w_cubic, w_cubic
 from .kinds import Kind
 from .scene import NORMALS
 
-EPS_R = 1e-12
 
 
 @ti.data_oriented
@@ -197,11 +196,8 @@ class ForceSampler:
                         a = self.side_axis[r]
                         ok = (xj[a] - self.side_level[r]) * self.side_sign[r] > 0
                     if ok:
-                        xij = xi - xj
-                        rij = xij.norm()
-                        if rij > EPS_R:
-                            gw = dwdr_cubic(rij, self.h_inv, self.a_d) / rij * xij
-                            acc += self.mass / self.pt.rho[j] * (self.pt.p[i] + self.pt.p[j]) * gw
+                        gw = grad_w_cubic(xi - xj, self.h_inv, self.a_d)
+                        acc += self.mass / self.pt.rho[j] * (self.pt.p[i] + self.pt.p[j]) * gw
             self.F[r] += -(self.mass / self.rho0) * acc
 
 

@@ -261,12 +261,9 @@ def render_snapshot(path, time: float | None = None, out_dir=".", *, fields=("pr
             raise ValueError(f"view {v!r} is not known: choose from {', '.join(VIEWS)}")
         if v == "perspective" and dim == 2:
             raise ValueError("a 2D run has only the front view (the vertical plane)")
-    t_all = run.snapshot_t
-    if time is not None and not (t_all[0] - 1e-9 <= time <= t_all[-1] + 1e-9):
-        raise ValueError(f"time {time:g} s is outside the snapshots of {path}: {t_all[0]:g} to {t_all[-1]:g} s")
+    snap = read_snapshot(path, None if time is not None else -1, time=time)  # ValueError for a time outside
     pv = _pyvista()  # RenderBackendError before any work where nothing renders
 
-    snap = read_snapshot(path, None if time is not None else -1, time=time)
     points = to_3d(snap["x"], dim).astype(np.float64)
     kind = np.asarray(snap["kind"])
     fluid = kind == Kind.FLUID

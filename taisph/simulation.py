@@ -121,6 +121,7 @@ class Simulation:
             self.motion = scene.wave_maker.motion(scene.still_water_depth, scene.material.g)
         self.t = 0.0
         self.step_count = 0
+        self.resumed_snapshot_every: float | None = None  # the interval of the run file resumed from
         self._u_max = 0.0
         self.samples = {"probes": np.zeros(0), "wet": np.zeros(0), "gauges": np.zeros(0), "forces": np.zeros(0)}
         self.last_stats: dict = {}
@@ -246,7 +247,7 @@ class Simulation:
         if not t_end > self.t:
             raise ValueError(f"t_end={t_end} must be later than the current time {self.t}")
         if resume and snapshot_every is None:
-            snapshot_every = getattr(self, "resumed_snapshot_every", None)
+            snapshot_every = self.resumed_snapshot_every
         if snapshot_every is not None and not snapshot_every > 0:
             raise ValueError(f"snapshot_every={snapshot_every} must be a positive interval in seconds or None")
         writer = None
@@ -255,11 +256,14 @@ class Simulation:
                                flush_every=flush_every, kinds=self.state_by_pid()["kind"],
                                float_dtype=self.particles._np_float(), resume=resume,
                                snapshot_every=snapshot_every)
-        snap_next = math.inf
-        if snapshot_every is not None and writer is not None:
-            if not resume:
-                self._snapshot(writer)
-            snap_next = (math.floor(self.t / snapshot_every * (1 + 1e-12)) + 1) * snapshot_every
+        def next_snapshot() -> float:  # the first multiple of the interval after the current time
+            if snapshot_every is None or writer is None:
+                return math.inf
+            return (math.floor(self.t / snapshot_every * (1 + 1e-12)) + 1) * snapshot_every
+
+        if snapshot_every is not None and writer is not None and not resume:
+            self._snapshot(writer)
+        snap_next = next_snapshot()
         meter = Progress(t_end, self.t) if progress else None
         try:
             while self.t < t_end * (1 - 1e-12):
@@ -270,27 +274,20 @@ class Simulation:
                     writer.add_step(stats, self.t, self.samples)
                     if self.t >= snap_next * (1 - 1e-12):
                         self._snapshot(writer)
-                        snap_next = (math.floor(self.t / snapshot_every * (1 + 1e-12)) + 1) * snapshot_every
+                        snap_next = next_snapshot()
                 if meter is not None:
                     meter.update(self.t, self.step_count, stats["cg_iters"])
-        except SimulationError as e:
             if meter is not None:
-                meter.close()
-            if writer is not None:
-                writer.close(final=self.state_by_pid(), error=e)
-            raise
+                meter.update(self.t, self.step_count, self.last_stats.get("cg_iters", 0), force=True)
         except BaseException as e:
+            if writer is not None:  # a SimulationError leaves the state it stopped in
+                writer.close(final=self.state_by_pid() if isinstance(e, SimulationError) else None, error=e)
+            raise
+        finally:
             if meter is not None:
                 meter.close()
-            if writer is not None:
-                writer.close(error=e)
-            raise
-        if meter is not None:
-            meter.update(self.t, self.step_count, self.last_stats.get("cg_iters", 0), force=True)
-            meter.close()
         if writer is not None:
-            if snapshot_every is not None and writer.f["snapshots"]["step"].shape[0] and \
-                    writer.f["snapshots"]["step"][-1] != self.step_count:
+            if snapshot_every is not None and writer.last_snapshot_step != self.step_count:
                 self._snapshot(writer)
             writer.close(final=self.state_by_pid())
         return self

@@ -9,17 +9,13 @@ import numpy as np
 import pytest
 
 import taisph
-from taisph import scenes
 from taisph.io import read_snapshot
 from taisph.simulation import Simulation
-
-
-def small(**kw):
-    return scenes.hydrostatic(dim=2, dx=0.1, depth=0.8, length=0.8, **kw)
+from util import cli, small_tank
 
 
 def test_snapshots_hold_the_state_at_their_times(tmp_path):
-    sim = Simulation(small(t_end=0.3))
+    sim = Simulation(small_tank(t_end=0.3))
     first = sim.state_by_pid()
     sim.run(out=tmp_path / "s.h5", snapshot_every=0.1)
     run = taisph.read_run(tmp_path / "s.h5")
@@ -39,12 +35,12 @@ def test_snapshots_hold_the_state_at_their_times(tmp_path):
 
 
 def test_snapshot_selection_errors_are_clear(tmp_path):
-    Simulation(small(t_end=0.1)).run(out=tmp_path / "s.h5", snapshot_every=0.05)
+    Simulation(small_tank(t_end=0.1)).run(out=tmp_path / "s.h5", snapshot_every=0.05)
     with pytest.raises(ValueError, match="outside the snapshots' span"):
         read_snapshot(tmp_path / "s.h5", time=5.0)
     with pytest.raises(ValueError, match="out of range"):
         read_snapshot(tmp_path / "s.h5", 99)
-    Simulation(small(t_end=0.1)).run(out=tmp_path / "none.h5")
+    Simulation(small_tank(t_end=0.1)).run(out=tmp_path / "none.h5")
     with pytest.raises(ValueError, match="no particle snapshots"):
         read_snapshot(tmp_path / "none.h5")
     with pytest.raises(ValueError, match="no checkpoint to resume from"):
@@ -52,25 +48,24 @@ def test_snapshot_selection_errors_are_clear(tmp_path):
 
 
 def test_resume_in_process_repeats_the_uninterrupted_run(tmp_path):
-    sc = small(t_end=0.3)
+    sc = small_tank(t_end=0.3)
     ref = Simulation(sc).run(out=tmp_path / "ref.h5", snapshot_every=0.1, flush_every=3)
     Simulation(sc).run(out=tmp_path / "cut.h5", snapshot_every=0.1, flush_every=3, max_steps=ref.step_count // 2)
     part = taisph.read_run(tmp_path / "cut.h5")
     sim = Simulation.resume(tmp_path / "cut.h5")
     assert sim.step_count == part.snapshot_step[-1] and sim.t == part.snapshot_t[-1]
     sim.run(out=tmp_path / "cut.h5", resume=True)
-    a, b = taisph.read_run(tmp_path / "ref.h5"), taisph.read_run(tmp_path / "cut.h5")
+    assert_same_run(taisph.read_run(tmp_path / "ref.h5"), taisph.read_run(tmp_path / "cut.h5"))
+
+
+def assert_same_run(a, b):
+    """A resumed run b repeats the uninterrupted run a: same steps, times, series and final state."""
     assert b.attrs["status"] == "complete"
     assert np.array_equal(a.steps["step"], b.steps["step"])
     np.testing.assert_allclose(b.t, a.t, rtol=1e-12)
     np.testing.assert_allclose(b.probes["bed"], a.probes["bed"], rtol=1e-9, atol=1e-9 * 1000 * 9.81 * 0.8)
+    np.testing.assert_allclose(b.gauges["surface"], a.gauges["surface"], atol=1e-12)
     np.testing.assert_allclose(b.final["x"], a.final["x"], atol=1e-12)
-
-
-def cli(*args, **kw):
-    env = dict(os.environ, TI_SKIP_VERSION_CHECK="ON")
-    return subprocess.run([sys.executable, "-m", "taisph", *args], capture_output=True, text=True, timeout=600,
-                          env=env, **kw)
 
 
 def test_a_run_killed_mid_write_is_readable_and_resumes_to_the_uninterrupted_series(tmp_path):
@@ -106,12 +101,7 @@ def test_a_run_killed_mid_write_is_readable_and_resumes_to_the_uninterrupted_ser
     out = cli("run", "hydrostatic", "--dx", "0.05", "--t-end", f"{t_end}", "--snapshot-every", "0.1", "--arch", "cpu",
               "--quiet", "--out", str(ref))
     assert out.returncode == 0, out.stderr
-    a, b = taisph.read_run(ref), taisph.read_run(killed)
-    assert b.attrs["status"] == "complete"
-    assert np.array_equal(a.steps["step"], b.steps["step"])
-    np.testing.assert_allclose(b.t, a.t, rtol=1e-12)
-    np.testing.assert_allclose(b.probes["bed"], a.probes["bed"], rtol=1e-9, atol=1e-9 * 1000 * 9.81 * 0.8)
-    np.testing.assert_allclose(b.gauges["surface"], a.gauges["surface"], atol=1e-12)
+    assert_same_run(taisph.read_run(ref), taisph.read_run(killed))
 
 
 def test_cli_resume_needs_no_scene(tmp_path):

@@ -1,5 +1,4 @@
 """Run files, the CLI, and runs that go wrong: each stops with a named error and leaves a readable run file."""
-import json
 import subprocess
 import sys
 
@@ -8,17 +7,13 @@ import numpy as np
 import pytest
 
 import taisph
-from taisph import scenes
 from taisph.errors import NonFiniteError, PressureSolveError
 from taisph.simulation import Simulation
-
-
-def small(**kw):
-    return scenes.hydrostatic(dim=2, dx=0.1, depth=0.8, length=0.8, **kw)
+from util import cli, small_tank
 
 
 def test_run_file_round_trip_holds_scene_backend_steps_and_probes(tmp_path, backend):
-    sc = small(t_end=0.3)
+    sc = small_tank(t_end=0.3)
     sim = Simulation(sc).run(out=tmp_path / "run.h5", flush_every=3)
     run = taisph.read_run(tmp_path / "run.h5")
     assert run.scene == sc
@@ -49,7 +44,7 @@ def test_reading_something_that_is_not_a_run_file_is_a_clear_error(tmp_path):
 
 
 def test_non_converging_solve_stops_the_run_and_leaves_a_valid_file(tmp_path):
-    sim = Simulation(small(cg_max_iter=2, t_end=1.0))
+    sim = Simulation(small_tank(cg_max_iter=2, t_end=1.0))
     with pytest.raises(PressureSolveError):
         sim.run(out=tmp_path / "bad.h5")
     run = taisph.read_run(tmp_path / "bad.h5")
@@ -59,7 +54,7 @@ def test_non_converging_solve_stops_the_run_and_leaves_a_valid_file(tmp_path):
 
 
 def test_nan_velocity_stops_with_the_particle_named(tmp_path):
-    sim = Simulation(small(t_end=1.0))
+    sim = Simulation(small_tank(t_end=1.0))
     v = sim.particles.v.to_numpy()
     v[3] = np.nan
     sim.particles.v.from_numpy(v)
@@ -70,8 +65,6 @@ def test_nan_velocity_stops_with_the_particle_named(tmp_path):
     assert taisph.read_run(tmp_path / "nan.h5").attrs["status"] == "error"
 
 
-def cli(*args):
-    return subprocess.run([sys.executable, "-m", "taisph", *args], capture_output=True, text=True, timeout=600)
 
 
 def test_cli_lists_scenes_and_runs_one(tmp_path):

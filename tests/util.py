@@ -1,4 +1,9 @@
-"""Small builders for operator tests: particle sets from arbitrary positions, without a scene."""
+"""Small builders for tests: particle sets from arbitrary positions (without a scene), a tiny still-water
+tank, and the command line in a subprocess."""
+import os
+import subprocess
+import sys
+
 import numpy as np
 
 from taisph.geometry import ParticleData
@@ -6,6 +11,19 @@ from taisph.grid import CellGrid, PairList
 from taisph.kernels import SUPPORT, lattice_kernel_sum
 from taisph.kinds import Kind
 from taisph.particles import Particles
+from taisph import scenes
+
+
+def small_tank(**kw):
+    """A 2D still-water tank of 166 particles (dx = 0.1 m, 0.8 m deep and long): runs take a fraction of a second."""
+    return scenes.hydrostatic(dim=2, dx=0.1, depth=0.8, length=0.8, **kw)
+
+
+def cli(*args, **kw):
+    """`python -m taisph ARGS` in a subprocess, output captured."""
+    env = dict(os.environ, TI_SKIP_VERSION_CHECK="ON")
+    return subprocess.run([sys.executable, "-m", "taisph", *map(str, args)], capture_output=True, text=True,
+                          timeout=600, env=env, **kw)
 
 
 def lattice(dim, n, dx, jitter=0.0, seed=0):
