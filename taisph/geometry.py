@@ -1,8 +1,12 @@
 """Particle generation (numpy): turn a `Scene` into particle positions, kinds and reference densities.
 
-All particles sit on one cubic lattice of spacing dx anchored at the tank interior's lower corner
-(site centres at lo + (i + 1/2) dx). Wall layers on the far faces are anchored to those faces, so a tank whose
-size is no multiple of dx still has walls flush with its faces. Every particle has the same mass
+Fluid, tank walls and the paddle sit on one cubic lattice of spacing dx anchored at the tank interior's lower
+corner (site centres at lo + (i + 1/2) dx). Wall layers on the far faces are anchored to those faces, so a tank
+whose size is no multiple of dx still has walls flush with its faces. A `SolidBox` sits on its own lattice,
+anchored at its own corner with round(size / dx) sites per axis, so its faces are where the scene puts them
+(a plate 0.3H = 0.0375 m above still water keeps that clearance at dx = 5 cm); tank-lattice sites nearer than
+dx/2 to a solid are left empty, and a solid's open-space density and faces come from its own lattice extended
+into the open space around it. Every particle has the same mass
 m = rho0 / sum_j W_j (a full lattice then has density rho0 exactly).
 
 Wall particles get two reference densities: rho_open, the density that the open space around them would give
@@ -130,10 +134,14 @@ def build_particles(scene: Scene) -> ParticleData:
     interior = np.stack(np.meshgrid(*inside, indexing="ij"), -1).reshape(-1, dim).all(axis=1)
     tol = 1e-9 * dx
     in_solid = np.zeros(len(grid), bool)
-    boxes = list(scene.solids) + ([scene.paddle_box()] if scene.wave_maker is not None else [])
-    for s in boxes:
-        in_solid |= _in_box(grid, s.lo, s.hi, tol)
+    if scene.wave_maker is not None:
+        pad = scene.paddle_box()
+        in_solid |= _in_box(grid, pad.lo, pad.hi, tol)
     in_solid &= interior
+    # tank-lattice sites a solid's own lattice takes, or nearer than dx/2 to it: neither fluid, wall nor open
+    shadowed = np.zeros(len(grid), bool)
+    for s in scene.solids:
+        shadowed |= _in_box(grid, s.lo, s.hi, 0.5 * dx - tol)
     buried = np.zeros(len(grid), bool)  # sites deep inside a slope: neither wall nor fluid
     if scene.slope is not None:
         above_bed = grid[:, -1] - tank.lo[-1]
@@ -141,12 +149,13 @@ def build_particles(scene: Scene) -> ParticleData:
         in_solid |= interior & (above_bed < surface)
         # wall layers `layers` dx thick normal to the plane; the tank's own bed under the slope included
         buried = above_bed < surface - layers * dx * math.sqrt(1.0 + scene.slope.gradient ** 2)
+    buried |= shadowed
     in_fluid = np.zeros(len(grid), bool)
     for b in scene.fluid:
         in_fluid |= _in_box(grid, b.lo, b.hi, tol)
-    in_fluid &= interior & ~in_solid
+    in_fluid &= interior & ~in_solid & ~shadowed
     is_wall = (~interior | in_solid) & ~buried
-    open_space = interior & ~in_solid
+    open_space = interior & ~in_solid & ~shadowed
 
     x_fluid, x_wall = grid[in_fluid], grid[is_wall]
     if len(x_fluid) == 0:
@@ -160,6 +169,7 @@ def build_particles(scene: Scene) -> ParticleData:
         for a in range(dim):
             far_from_faces &= (grid[:, a] > tank.lo[a] + SUPPORT * h) & \
                               ((a == dim - 1) | (grid[:, a] < tank.hi[a] - SUPPORT * h))
+        boxes = list(scene.solids) + ([scene.paddle_box()] if scene.wave_maker is not None else [])
         for s in boxes:
             far_from_faces &= ~_in_box(grid, np.asarray(s.lo) - SUPPORT * h, np.asarray(s.hi) + SUPPORT * h, 0)
         if scene.slope is not None:
@@ -178,6 +188,18 @@ def build_particles(scene: Scene) -> ParticleData:
         paddle = in_pad[is_wall]
         kind_wall[paddle] = Kind.MOVING_WALL
         face_wall[~paddle] = _wall_faces(x_wall[~paddle], grid[near | in_pad], h, dim, dx)
+    solid_parts = [_solid_particles(scene, k, grid[interior], mass) for k in range(len(scene.solids))]
+    if solid_parts:
+        # the tank walls' own densities and faces see the solids as walls, not as open space
+        x_solid = np.concatenate([p[0] for p in solid_parts])
+        rho_wall += mass * kernel_sums(x_wall, x_solid, h, dim)
+        for x_s, rho_s, open_s, face_s in solid_parts:
+            rho_s += mass * (kernel_sums(x_s, x_wall, h, dim) + kernel_sums(x_s, x_solid, h, dim))
+        x_wall = np.concatenate([x_wall, x_solid])
+        rho_wall = np.concatenate([rho_wall] + [p[1] for p in solid_parts])
+        rho_open_wall = np.concatenate([rho_open_wall] + [p[2] for p in solid_parts])
+        face_wall = np.concatenate([face_wall] + [p[3] for p in solid_parts])
+        kind_wall = np.concatenate([kind_wall, np.full(len(x_solid), Kind.PLATE, np.int8)])
     x = np.concatenate([x_fluid, x_wall])
     kind = np.concatenate([np.full(len(x_fluid), Kind.FLUID, np.int8), kind_wall])
     rho_ref = np.concatenate([np.full(len(x_fluid), rho0), rho_wall])
@@ -188,6 +210,42 @@ def build_particles(scene: Scene) -> ParticleData:
     face = np.concatenate([np.zeros_like(x_fluid, dtype=np.float64), face_wall])
     return ParticleData(x=x, kind=kind, rho_ref=rho_ref, rho_open=rho_open, mass=mass, volume=mass / rho0,
                         face=face)
+
+
+def _solid_sites(lo, hi, dx, extra: int = 0):
+    """Sites of a solid's own lattice (round(size/dx) per axis, anchored at lo), and of that lattice extended by
+    `extra` sites beyond each face; returns (sites, inside-the-box mask)."""
+    axes, inside = [], []
+    for a in range(len(lo)):
+        n = max(1, int(round((hi[a] - lo[a]) / dx)))
+        s = (hi[a] - lo[a]) / n
+        k = np.arange(-extra, n + extra)
+        axes.append(lo[a] + (k + 0.5) * s)
+        inside.append((k >= 0) & (k < n))
+    sites = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(lo))
+    mask = np.stack(np.meshgrid(*inside, indexing="ij"), -1).reshape(-1, len(lo)).all(axis=1)
+    return sites, mask
+
+
+def _solid_particles(scene: Scene, k: int, interior_sites: np.ndarray, mass: float):
+    """Particles of solids[k] on its own lattice: (x, rho from the open space only, rho_open, face). Its open
+    space is its lattice extended 2h + dx beyond its faces, inside the tank interior and outside other solids
+    (a plate against a symmetry wall has no open space beyond that wall)."""
+    dim, dx, h = scene.dim, scene.dx, scene.h
+    box = scene.solids[k]
+    sites, inside = _solid_sites(box.lo, box.hi, dx, extra=int(math.ceil(SUPPORT * h / dx)) + 1)
+    tol = 1e-9 * dx
+    t = scene.tank
+    ok = ~inside & _in_box(sites, t.lo, t.hi, -tol)
+    for m, other in enumerate(scene.solids):
+        if m != k:
+            ok &= ~_in_box(sites, other.lo, other.hi, 0.5 * dx - tol)
+    if scene.wave_maker is not None:
+        pad = scene.paddle_box()
+        ok &= ~_in_box(sites, pad.lo, pad.hi, 0.5 * dx - tol)
+    x_s, x_open = sites[inside], sites[ok]
+    rho_open = mass * kernel_sums(x_s, x_open, h, dim)
+    return x_s, rho_open.copy(), rho_open, _wall_faces(x_s, x_open, h, dim, dx)
 
 
 def _wall_faces(x_wall, x_open, h, dim, dx):

@@ -23,7 +23,7 @@ import taichi as ti
 
 from .kernels import SUPPORT, alpha, grad_w_cubic, w_cubic
 from .kinds import Kind
-from .scene import NORMALS
+from .scene import NORMALS, SolidBox
 
 
 
@@ -100,6 +100,11 @@ def _wall_sets(scene, data):
         c = np.asarray(sn.position)
         depth = (c[axis] - xw[:, axis]) * sign  # > 0 behind the face
         ok = (depth > 0) & (depth < SUPPORT * h + dx)
+        owner = scene.face_box(c, axis, sign, 0.5 * dx)
+        if isinstance(owner, SolidBox):
+            # only the solid's own particles: a patch at a plate's edge against a symmetry wall covers the plate's
+            # half and its area counts only that half, so it reads the mean pressure there
+            ok &= np.all((xw >= np.asarray(owner.lo) - tol) & (xw <= np.asarray(owner.hi) + tol), axis=1)
         for a in range(dim):
             if a != axis:
                 ok &= np.abs(xw[:, a] - c[a]) <= 0.5 * size + tol

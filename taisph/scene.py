@@ -34,6 +34,7 @@ CHOICES = {
     "wall_rows": ("extrapolated", "fluid"),
     "source": ("density", "mixed"),
     "position_update": ("trapezoid", "euler"),
+    "wall_wet": ("fluid", "contact"),
 }
 
 
@@ -297,6 +298,8 @@ class Numerics:
     pressure_gradient: str = "hybrid"   # "symmetric" (Eq. 18), "difference" or "hybrid" (see operators.py)
     wall_rows: str = "extrapolated"     # "extrapolated" (p_w from fluid p and rho g) or "fluid" (Sec. 2.4)
     wall_wet_ratio: float = 0.0         # extrapolated walls: unknown when rho_fluid >= ratio * rho_open (> 0)
+    wall_wet: str = "fluid"             # extrapolated walls: unknown beside any fluid ("fluid"), or only where
+    #                                     water touches them ("contact"; a plate above an air gap is dry)
     wall_contact: float = 0.4           # no fluid centre nearer than this * dx to a wall face (0: off; operators)
     position_update: str = "trapezoid"  # "trapezoid" (Eq. 15) or "euler" (r^{n+1} = r^n + dt u^{n+1})
     shifting: float = 4.0               # particle-shifting coefficient A (0: off; Skillen et al. 2013 use 1-6)
@@ -514,19 +517,21 @@ class Scene:
                              f"{self.still_water_depth:g} m plus the wave height {wm.H:g} m: raise the tank")
 
     def _on_face(self, p, axis: int, sign: int, tol: float) -> bool:
-        """Whether point p lies on a solid face with outward normal sign * e_axis (the tank's inner faces
-        included), within tol along the normal and inside the face's extent."""
-        faces = []
+        return self.face_box(p, axis, sign, tol) is not None
+
+    def face_box(self, p, axis: int, sign: int, tol: float):
+        """The box (a SolidBox, or the Tank for its inner faces) with a face through point p whose outward normal
+        is sign * e_axis, within tol along the normal and inside the face's extent; None if there is none.
+        Solids are looked at first: a plate against a tank wall owns its own underside."""
+        faces = [(s.hi[axis] if sign > 0 else s.lo[axis], s) for s in self.solids]
         t = self.tank
         if axis < self.dim - 1 or sign > 0:  # no tank face at the open top
             faces.append((t.lo[axis] if sign > 0 else t.hi[axis], t))
-        for s in self.solids:
-            faces.append((s.hi[axis] if sign > 0 else s.lo[axis], s))
         for level, box in faces:
             if abs(p[axis] - level) <= tol and all(box.lo[a] - tol <= p[a] <= box.hi[a] + tol
                                                    for a in range(self.dim) if a != axis):
-                return True
-        return False
+                return box
+        return None
 
     @property
     def h(self) -> float:
