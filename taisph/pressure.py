@@ -25,6 +25,8 @@ import taichi as ti
 from .kernels import EPS_R, alpha, dwdr_cubic, grad_w_cubic
 from .kinds import Kind
 
+CONTACT_DISTANCE = 1.25  # dx: wall_wet = "contact" walls are wet with a fluid centre nearer than this (1 dx touching)
+
 
 @dataclass
 class SolveInfo:
@@ -41,7 +43,7 @@ class PressureSolver:
                  eta_factor: float, free_surface_ratio: float, tol: float, max_iter: int,
                  source: str = "density", relaxation: float = 1.0, wall_rows: str = "extrapolated",
                  rho0: float = 1000.0, gravity=(0.0, -9.81), hydrostatic_consistency: bool = True,
-                 wall_wet_ratio: float = 0.0):
+                 wall_wet_ratio: float = 0.0, wall_wet: str = "fluid", dx: float = 0.0):
         self.pt = particles
         self.dim = particles.dim
         self.h_inv = 1.0 / h
@@ -57,6 +59,8 @@ class PressureSolver:
         self.extrapolated = wall_rows == "extrapolated"
         self.rho0 = float(rho0)
         self.wet_ratio = float(wall_wet_ratio)
+        self.contact = wall_wet == "contact"
+        self.contact_r2 = (CONTACT_DISTANCE * dx) ** 2
         self.hydro_consistent = bool(hydrostatic_consistency)
         self.rho_g = ti.Vector([rho0 * g for g in gravity])
         self.rho0_ = float(rho0)
@@ -83,6 +87,10 @@ class PressureSolver:
         Walls, "extrapolated": an unknown where it is wet, i.e. its fluid-only density is at least
         ratio * rho_open (rho_open: that density if all open space around it were water); a dry or half-wet
         wall, such as one at or above the waterline, is p = 0 like the free surface it meets.
+        With wall_wet = "contact" an extrapolated wall is an unknown only where water touches it: a fluid centre
+        within CONTACT_DISTANCE dx (water at rest against a wall lies 1 dx from the first wall layer) and a
+        fluid unknown among its neighbours. A plate above an air gap narrower than 2h is then p = 0 instead of
+        taking p_f - rho0 g (z_w - z_f) < 0 from water across the air (about -1.3 kPa at dx = 0.1 m).
         Walls, "fluid" (Sec. 2.4): like fluid, against their own reference density rho_ref.
         """
         n = int(self._classify(pairs))
@@ -103,6 +111,23 @@ class PressureSolver:
             n_unknown += u
             if u == 0:
                 self.pt.p[i] = 0.0
+        if ti.static(self.extrapolated and self.contact):
+            for i in range(self.pt.n[None]):  # after the loop above: reads fluid flags, writes only walls
+                if self.pt.kind[i] != Kind.FLUID and self.pt.unknown[i] == 1:
+                    beside = 0
+                    touching = 0
+                    for k in range(pairs.start[i], pairs.start[i + 1]):
+                        j = pairs.j[k]
+                        if self.pt.kind[j] == Kind.FLUID:
+                            if self.pt.unknown[j] == 1:
+                                beside = 1
+                            d = self.pt.x[i] - self.pt.x[j]
+                            if d.dot(d) < self.contact_r2:
+                                touching = 1
+                    if beside == 0 or touching == 0:
+                        self.pt.unknown[i] = 0
+                        self.pt.p[i] = 0.0
+                        n_unknown -= 1
         return n_unknown
 
     @ti.func

@@ -111,7 +111,8 @@ class Simulation:
                                   source=num.source, relaxation=num.density_relaxation,
                                   wall_rows=num.wall_rows, rho0=scene.material.rho0, gravity=self.gravity,
                                   hydrostatic_consistency=num.hydrostatic_consistency,
-                                  wall_wet_ratio=num.wall_wet_ratio)
+                                  wall_wet_ratio=num.wall_wet_ratio,
+                                  wall_wet=num.wall_wet, dx=scene.dx)
         self.integ = Integrator(pt, self.gravity, num.position_update)
         self.probes = ProbeSampler(pt, self.grid, scene.probes, h=self.h, gravity=self.gravity, mass=data.mass)
         self.forces = ForceSampler(pt, scene, data, h=self.h, mass=data.mass, rho0=scene.material.rho0)
@@ -236,13 +237,15 @@ class Simulation:
 
     # -- a whole run ---------------------------------------------------------------------------------------
     def run(self, t_end: float | None = None, *, out=None, progress: bool = False, max_steps: int | None = None,
-            flush_every: int = 50, snapshot_every: float | None = None, resume: bool = False):
+            flush_every: int = 50, snapshot_every: float | None = None, resume: bool = False,
+            snapshot_times=()):
         """Advance until t >= t_end (default: the scene's). The last step is not shortened to land on t_end:
         a step of another length shifts the pressure of the density-invariant source (~1/dt^2), measured as
         RMS p error 1.3 % -> 8.6 % in still water for a last step 12 % short. With `out`, write a run file;
         it is left valid and marked with the error if the run stops on a SimulationError. `snapshot_every`
         (s) writes particle snapshots, which are also the checkpoints `resume` continues from; `resume=True`
-        appends to `out` (after `Simulation.resume`)."""
+        appends to `out` (after `Simulation.resume`). `snapshot_times` (s) adds snapshots at the first step at or
+        after each of those times (dense pictures of one wave without dense snapshots all run long)."""
         from .io import RunWriter
 
         t_end = self.scene.t_end if t_end is None else float(t_end)
@@ -252,16 +255,21 @@ class Simulation:
             snapshot_every = self.resumed_snapshot_every
         if snapshot_every is not None and not snapshot_every > 0:
             raise ValueError(f"snapshot_every={snapshot_every} must be a positive interval in seconds or None")
+        extra = sorted(float(v) for v in snapshot_times)
+        if extra and out is None:
+            raise ValueError("snapshot_times needs a run file: give out=PATH")
         writer = None
         if out is not None:
             writer = RunWriter(out, self.scene, self.backend.as_dict(), self.series_names(),
                                flush_every=flush_every, kinds=self.state_by_pid()["kind"],
                                float_dtype=self.particles._np_float(), resume=resume,
                                snapshot_every=snapshot_every)
-        def next_snapshot() -> float:  # the first multiple of the interval after the current time
+        def next_snapshot() -> float:  # the first multiple of the interval, or listed time, after the current time
+            later = [v for v in extra if v > self.t * (1 + 1e-12)]
+            nxt = later[0] if later else math.inf
             if snapshot_every is None or writer is None:
-                return math.inf
-            return (math.floor(self.t / snapshot_every * (1 + 1e-12)) + 1) * snapshot_every
+                return nxt
+            return min(nxt, (math.floor(self.t / snapshot_every * (1 + 1e-12)) + 1) * snapshot_every)
 
         if snapshot_every is not None and writer is not None and not resume:
             self._snapshot(writer)
