@@ -1,0 +1,205 @@
+"""Wave-impact statistics of pressure series under a plate (numpy, no Taichi).
+
+Regular waves hit the plate once a period, so a series is cut into consecutive one-period windows placed so
+that the impacts lie mid-window (the phase of the series' largest value). In each window:
+
+- the **peak** is the largest pressure; a window whose peak stays under `threshold` (Pa) is dry and dropped;
+- the **onset** is the first time the pressure reaches `threshold`;
+- the **impulse** is the integral of the positive pressure (Pa s);
+- the **suction share** is the share of samples in the quarter period after the peak that fall below
+  -`suction` x the peak: the "unphysical negative pressures after the peak" that Zheng et al. (2014) report
+  for standard ISPH (the slow suction as the crest leaves the plate comes later, about half a period on);
+- the **oscillation** is the window's total variation over twice its range: 1 for a pressure that rises and
+  falls once, larger the more it rings or is noisy.
+
+The **significant peak pressure** (the paper: "the average value of the largest peak pressure") is defined
+here as the mean of the highest third of the per-wave peaks, like the significant wave height H1/3; with
+fewer than three waves it is the largest peak.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Impacts:
+    """Per-wave impact figures of one series; arrays have one entry per wet window."""
+
+    t_peak: np.ndarray    # s
+    peak: np.ndarray      # Pa
+    onset: np.ndarray     # s
+    impulse: np.ndarray   # Pa s
+    suction_share: np.ndarray  # share of the quarter period after the peak below -suction * peak
+    oscillation: np.ndarray  # total variation / (2 x range): 1 for a single rise and fall
+    window: np.ndarray    # s, start of each wet window
+
+    @property
+    def n(self) -> int:
+        return len(self.peak)
+
+    @property
+    def significant(self) -> float:
+        return significant_peak(self.peak)
+
+    @property
+    def period(self) -> float:
+        """Mean time between consecutive peaks (s); NaN with fewer than two."""
+        return float(np.mean(np.diff(self.t_peak))) if self.n > 1 else math.nan
+
+
+def significant_peak(peaks, fraction: float = 1 / 3) -> float:
+    """Mean of the highest `fraction` of `peaks` (at least one of them); NaN for none."""
+    peaks = np.sort(np.asarray(peaks, float))[::-1]
+    if len(peaks) == 0:
+        return math.nan
+    if not 0 < fraction <= 1:
+        raise ValueError(f"fraction={fraction!r} must be in (0, 1], e.g. 1/3")
+    return float(peaks[: max(1, int(math.floor(fraction * len(peaks) + 1e-9)))].mean())
+
+
+def impact_windows(t, p, T: float, t_start: float = 0.0, t_stop: float | None = None):
+    """Start times of the whole one-period windows in [t_start, t_stop] placed with the series' largest value
+    (after t_start) mid-window."""
+    t, p = np.asarray(t, float), np.asarray(p, float)
+    if not T > 0:
+        raise ValueError(f"T={T!r} must be a positive period (s)")
+    t_stop = t[-1] if t_stop is None else t_stop
+    live = (t >= t_start) & (t <= t_stop)
+    if not live.any():
+        return np.zeros(0)
+    t_max = t[live][np.argmax(p[live])]
+    first = t_max - 0.5 * T - math.floor((t_max - 0.5 * T - t_start) / T) * T
+    n = int(math.floor((t_stop - first) / T + 1e-9))
+    return first + T * np.arange(max(n, 0))
+
+
+def impacts(t, p, T: float, *, t_start: float = 0.0, t_stop: float | None = None, threshold: float = 100.0,
+            suction: float = 0.05, windows=None) -> Impacts:
+    """Per-wave impact figures of pressure series p (Pa) at times t (s); see the module docstring. `windows`:
+    the window start times to use (default `impact_windows` of p itself); give several sensors the same
+    windows to compare their waves one by one."""
+    t, p = np.asarray(t, float), np.asarray(p, float)
+    if t.shape != p.shape or t.ndim != 1:
+        raise ValueError(f"t and p must be 1D series of one length, got {t.shape} and {p.shape}")
+    rows = []
+    if windows is None:
+        windows = impact_windows(t, p, T, t_start, t_stop)
+    for a in windows:
+        w = (t >= a) & (t < a + T)
+        if np.count_nonzero(w) < 3:
+            continue
+        tw, pw = t[w], p[w]
+        k = int(np.argmax(pw))
+        if pw[k] < threshold:
+            continue
+        onset = tw[np.argmax(pw >= threshold)]
+        pos = np.maximum(pw, 0.0)
+        impulse = float(np.sum(0.5 * (pos[1:] + pos[:-1]) * np.diff(tw)))
+        after = (t >= tw[k]) & (t <= tw[k] + 0.25 * T)
+        share = float(np.mean(p[after] < -suction * pw[k]))
+        osc = float(np.sum(np.abs(np.diff(pw))) / (2.0 * (pw.max() - pw.min())))
+        rows.append((tw[k], pw[k], onset, impulse, share, osc, a))
+    cols = np.array(rows, float).reshape(-1, 7).T
+    return Impacts(*cols)
+
+
+def row_lags(found: dict, rows: dict) -> dict:
+    """Onset lag (s) of each row after row 0: found {sensor: Impacts} cut with the same windows, rows
+    {sensor: row}. The lag of a row is the median, over its sensors and the waves that row 0 also saw, of the
+    onset minus that wave's mean row-0 onset; NaN where no wave matches."""
+    ref = {}
+    for s, r in rows.items():
+        if r == 0:
+            for a, o in zip(found[s].window, found[s].onset):
+                ref.setdefault(round(a, 9), []).append(o)
+    ref = {a: float(np.mean(v)) for a, v in ref.items()}
+    out = {}
+    for r in sorted(set(rows.values())):
+        d = [o - ref[round(a, 9)] for s, rr in rows.items() if rr == r
+             for a, o in zip(found[s].window, found[s].onset) if round(a, 9) in ref]
+        out[r] = float(np.median(d)) if d else math.nan
+    return out
+
+
+def sensor_layout(scene) -> dict:
+    """{sensor name: (number, row, col, x from the leading edge, y from the centre line)} of a plate_impact
+    scene's sensors (names s<number>, numbered by `scenes.sensor_number`)."""
+    plate = scene.solids[0]
+    dim = scene.dim
+    y_c = None
+    if dim == 3:
+        y_c = plate.lo[1] if _is_half(scene) else 0.5 * (plate.lo[1] + plate.hi[1])
+    out = {}
+    for s in scene.sensors:
+        n = int(s.name[1:])
+        row, col = divmod(n - 1, 5)
+        out[s.name] = (n, row, col, s.position[0] - plate.lo[0], 0.0 if dim == 2 else s.position[1] - y_c)
+    return out
+
+
+def _is_half(scene) -> bool:
+    """Whether a plate_impact scene models the half y >= 0 (its plate starts on the tank's y = 0 face)."""
+    return scene.dim == 3 and abs(scene.solids[0].lo[1] - scene.tank.lo[1]) < 1e-9
+
+
+def plate_summary(run, *, t_start: float | None = None, threshold: float | None = None,
+                  suction: float = 0.05) -> dict:
+    """Impact figures of a plate_impact run: per sensor (paper's estimate `s<n>` and Shepard probe `p<n>`) the
+    Impacts of each wave, with windows common to all sensors (placed on the uplift force's peaks), from
+    `t_start` (default: the wave at full height at the plate, ramp + plate distance / c_g) to the end;
+    threshold (Pa) 0.1 rho g H by default. Returns plain numbers: per-sensor significant peak, peak count and
+    period, suction share and oscillation (medians over waves), the row onset lags against the phase speed, the
+    significant uplift force and, for a full-width run, the largest difference between mirror sensors."""
+    from .scenes import mirror_sensor
+    from .waves import LinearWave
+
+    scene = run.scene
+    wm = scene.wave_maker
+    g, rho0 = scene.material.g, scene.material.rho0
+    wave = LinearWave(H=wm.H, T=wm.T, d=scene.still_water_depth, g=g)
+    plate = scene.solids[0]
+    T = wm.T
+    if t_start is None:
+        t_start = wm.ramp_periods * T + (plate.lo[0] - wm.x) / wave.cg
+    threshold = 0.1 * rho0 * g * wm.H if threshold is None else threshold
+    t = run.t
+    uplift = run.forces["uplift_z"]  # the vertical component, in 2D too
+    windows = impact_windows(t, uplift, T, t_start)
+    layout = sensor_layout(scene)
+    sensors = {}
+    found = {}
+    for name, (n, row, col, sx, sy) in layout.items():
+        entry = dict(number=n, row=row, col=col, x=sx, y=sy)
+        for kind, key in (("sensor", name), ("probe", f"p{n}")):
+            if key not in run.probes:
+                continue
+            im = impacts(t, run.probes[key], T, threshold=threshold, suction=suction, windows=windows)
+            if kind == "sensor":
+                found[name] = im
+            entry[kind] = dict(significant=im.significant, waves=im.n, period=im.period,
+                               max=float(im.peak.max()) if im.n else math.nan,
+                               suction_share=float(np.median(im.suction_share)) if im.n else math.nan,
+                               oscillation=float(np.median(im.oscillation)) if im.n else math.nan,
+                               impulse=float(np.median(im.impulse)) if im.n else math.nan)
+        sensors[n] = entry
+    lags = row_lags(found, {k: v[1] for k, v in layout.items()})
+    spacing = {r: float(np.mean([v[3] for v in layout.values() if v[1] == r])) for r in lags}
+    x0 = spacing.get(0, 0.0)
+    lag_rows = {r: dict(lag=lags[r], expected=(spacing[r] - x0) / wave.c) for r in lags}
+    up = impacts(t, uplift, T, threshold=threshold * 1e-3, windows=windows)
+    half = _is_half(scene)
+    asym = math.nan
+    if scene.dim == 3 and not half:
+        diffs = [abs(e["sensor"]["significant"] - sensors[mirror_sensor(n)]["sensor"]["significant"])
+                 for n, e in sensors.items() if mirror_sensor(n) in sensors and mirror_sensor(n) != n]
+        ref = np.nanmean([e["sensor"]["significant"] for e in sensors.values()])
+        asym = float(np.nanmax(diffs) / ref) if diffs and ref > 0 else math.nan
+    all_sig = [e["sensor"]["significant"] for e in sensors.values() if np.isfinite(e["sensor"]["significant"])]
+    return dict(T=T, c=wave.c, t_start=t_start, t_end=float(t[-1]), threshold=threshold, windows=len(windows),
+                half_width=half, sensors=sensors, row_lags=lag_rows,
+                uplift_significant=up.significant, uplift_period=up.period, uplift_waves=up.n,
+                peak_range=(float(np.nanmin(all_sig)), float(np.nanmax(all_sig))) if all_sig else (math.nan,) * 2,
+                mirror_difference=asym)

@@ -1,0 +1,105 @@
+"""Impact statistics (taisph.impact) on synthetic pressure series with known answers."""
+import math
+
+import numpy as np
+import pytest
+
+from taisph.impact import impact_windows, impacts, row_lags, significant_peak
+
+T = 1.4
+
+
+def slam_series(amplitudes, t0=2.0, lag=0.0, dt=0.002, t_end=None, noise=0.0, seed=1, ringing=()):
+    """One impact a period: a short peak (10 ms) of the given amplitude (Pa), then a slow positive hump of
+    200 Pa and a suction of -100 Pa half a period later; starting at t0 + lag + k T. Waves listed in `ringing`
+    ring after the peak: an oscillation of 30 % of it with a 20 ms period, decaying over 40 ms."""
+    t_end = t0 + T * (len(amplitudes) + 1) if t_end is None else t_end
+    t = np.arange(0.0, t_end, dt)
+    p = np.zeros_like(t)
+    for k, a in enumerate(amplitudes):
+        tk = t0 + lag + k * T
+        s = t - tk
+        p += a * np.exp(-(s / 0.01) ** 2)
+        p += 200.0 * np.exp(-((s - 0.15) / 0.08) ** 2) - 100.0 * np.exp(-((s - 0.7) / 0.08) ** 2)
+        if k in ringing:
+            p += np.where(s > 0.01, 0.3 * a * np.sin(2 * np.pi * (s - 0.01) / 0.02) * np.exp(-s / 0.04), 0.0)
+    p += noise * np.random.default_rng(seed).standard_normal(len(t))
+    return t, p
+
+
+def test_significant_peak_is_the_mean_of_the_highest_third():
+    assert significant_peak([1, 2, 3, 4, 5, 6]) == pytest.approx(5.5)
+    assert significant_peak([3.0, 1.0]) == 3.0          # fewer than three: the largest
+    assert significant_peak([1, 9, 2, 8, 3, 7, 4]) == pytest.approx(8.5)  # floor(7 / 3) = 2 of them
+    assert math.isnan(significant_peak([]))
+    with pytest.raises(ValueError, match="fraction"):
+        significant_peak([1.0], fraction=0.0)
+
+
+def test_per_wave_peaks_period_and_significant_peak_of_a_slamming_series():
+    amps = 1500.0 + 600.0 * np.sin(np.arange(9) * 1.7)   # peaks that vary from wave to wave
+    t, p = slam_series(amps, ringing=(2, 5))
+    found = impacts(t, p, T, threshold=100.0)
+    assert found.n == len(amps)
+    np.testing.assert_allclose(found.peak, amps + 200.0 * math.exp(-(0.15 / 0.08) ** 2), rtol=2e-3)
+    assert found.period == pytest.approx(T, rel=1e-3)
+    top = np.sort(found.peak)[::-1][:3].mean()
+    assert found.significant == pytest.approx(top)
+    assert found.significant == pytest.approx(np.sort(amps)[::-1][:3].mean(), rel=5e-3)
+    # onset: the rise of the 10 ms peak through 100 Pa, a few ms before the peak
+    assert np.all((found.t_peak - found.onset > 0) & (found.t_peak - found.onset < 0.03))
+    # the ringing waves undershoot within the quarter period after the peak; the slow suction half a period
+    # on does not count
+    ringing = np.isin(np.arange(len(amps)), (2, 5))
+    assert np.all(found.suction_share[ringing] > 0.02) and np.all(found.suction_share[~ringing] == 0)
+    # oscillation: a little over 1 for the clean waves (the hump), more where they ring
+    assert np.all(found.oscillation[~ringing] < 1.2) and np.all(found.oscillation[ringing] > 1.25)
+    # the impulse of a clean wave: the peak's sqrt(pi) a tau plus the hump's (the ringing adds its positive lobes)
+    expected = math.sqrt(math.pi) * 0.01 * amps + math.sqrt(math.pi) * 0.08 * 200.0
+    np.testing.assert_allclose(found.impulse[~ringing], expected[~ringing], rtol=1e-3)
+    assert np.all(found.impulse[ringing] > expected[ringing])
+
+
+def test_dry_windows_and_a_dry_series_give_no_impact():
+    t, p = slam_series([1000.0, 0.0, 0.0, 1000.0, 1000.0])
+    found = impacts(t, p, T, threshold=300.0)   # the hump (200 Pa) alone is under the threshold
+    assert found.n == 3
+    none = impacts(t, np.zeros_like(t), T)
+    assert none.n == 0 and math.isnan(none.significant) and math.isnan(none.period)
+
+
+def test_windows_put_the_impacts_mid_window():
+    t, p = slam_series([1000.0] * 6, t0=2.3)
+    starts = impact_windows(t, p, T, t_start=1.0)
+    phase = (2.3 - starts) % T
+    np.testing.assert_allclose(phase, 0.5 * T, atol=0.01)
+    assert starts[0] >= 1.0 and starts[-1] + T <= t[-1]
+
+
+def test_row_lags_recover_the_shift_between_rows():
+    amps = [1200.0, 1500.0, 1300.0, 1600.0]
+    t, p0 = slam_series(amps)
+    windows = impact_windows(t, p0, T, t_start=0.5)
+    found, rows = {}, {}
+    for r, lag in enumerate((0.0, 0.09, 0.18)):
+        for c in range(2):
+            _, p = slam_series(amps, lag=lag)
+            found[f"s{5 * r + c + 1}"] = impacts(t, p, T, windows=windows)
+            rows[f"s{5 * r + c + 1}"] = r
+    lags = row_lags(found, rows)
+    assert lags[0] == pytest.approx(0.0, abs=1e-9)
+    assert lags[1] == pytest.approx(0.09, abs=0.003) and lags[2] == pytest.approx(0.18, abs=0.003)
+
+
+def test_oscillation_separates_a_noisy_series_from_a_clean_one():
+    _, clean = slam_series([1000.0] * 8)
+    t, noisy = slam_series([1000.0] * 8, noise=50.0)
+    assert np.median(impacts(t, noisy, T, threshold=300.0).oscillation) > \
+        3 * np.median(impacts(t, clean, T, threshold=300.0).oscillation)
+
+
+def test_bad_series_are_refused():
+    with pytest.raises(ValueError, match="one length"):
+        impacts(np.arange(5.0), np.arange(4.0), T)
+    with pytest.raises(ValueError, match="positive period"):
+        impact_windows(np.arange(5.0), np.arange(5.0), 0.0)
