@@ -230,14 +230,16 @@ def _picture(pv, file, points, values, solid, fluid, *, dx, field, view, title, 
 
 def render_snapshot(path, time: float | None = None, out_dir=".", *, fields=("pressure", "speed"),
                     views=None, window_size=(1200, 800), clim: dict | None = None,
-                    section_y: float | None = None) -> list[Path]:
+                    section_y: float | None = None, region=None, tag: str = "") -> list[Path]:
     """PNG pictures of the snapshot nearest `time` (s; default the last) of run file `path`, one per field and
     view, written to `out_dir` as `<run>_t<time>_<field>_<view>.png`. Returns their paths.
 
     fields: any of "pressure" (Pa), "speed" (m/s). views: "perspective" and "front" in 3D (default both),
     "front" in 2D (the default; the vertical plane is the whole picture). clim: {field: (lo, hi)} to fix a
     colour range (default the fluid's range in this snapshot; from 0 for the speed). section_y: the y (m) of
-    the front view's section in 3D (default the middle of the tank).
+    the front view's section in 3D (default the middle of the tank). region: (lo, hi) (m, the scene's
+    coordinates) to draw only the particles inside that box, e.g. the water around a plate. tag: added to the
+    file names (`<run>_<tag>_t...`).
 
     Raises ValueError for bad input (no such file, no snapshots, a time outside the run) and
     RenderBackendError (a RuntimeError) where nothing renders off screen, both before anything is drawn."""
@@ -269,22 +271,32 @@ def render_snapshot(path, time: float | None = None, out_dir=".", *, fields=("pr
     fluid = kind == Kind.FLUID
     speed = np.linalg.norm(np.asarray(snap["v"], np.float64), axis=1)
     values = {"pressure": np.asarray(snap["p"], np.float64), "speed": speed}
-    lo = points.min(axis=0) - 0.5 * scene.dx
-    hi = points.max(axis=0) + 0.5 * scene.dx
+    inside = np.ones(len(points), bool)
+    if region is not None:
+        r_lo, r_hi = (np.asarray(v, float) for v in region)
+        if r_lo.shape != (dim,) or r_hi.shape != (dim,) or not np.all(r_hi > r_lo):
+            raise ValueError(f"region={region!r} must be (lo, hi) with {dim} coordinates each and hi > lo (m)")
+        inside = np.all((snap["x"] >= r_lo) & (snap["x"] <= r_hi), axis=1)
+        if not inside.any():
+            raise ValueError(f"region={region!r} holds no particle of the snapshot at t = {snap['t']:.3f} s")
+    lo = points[inside].min(axis=0) - 0.5 * scene.dx
+    hi = points[inside].max(axis=0) + 0.5 * scene.dx
     tank_lo = to_3d(np.asarray([scene.tank.lo]), dim)[0]
     variant = run.attrs.get("variant", scene.numerics.variant)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     stem = Path(path).stem
     files = []
+    if tag:
+        stem = f"{stem}_{tag}"
     for view in views:
-        keep = np.ones(len(points), bool)
+        keep = inside.copy()
         if dim == 3 and view == "front":
             y0 = 0.5 * (scene.tank.lo[1] + scene.tank.hi[1]) if section_y is None else float(section_y)
-            keep = points[:, 1] >= y0 - 1e-9 * max(1.0, abs(y0))
+            keep &= points[:, 1] >= y0 - 1e-9 * max(1.0, abs(y0))
             keep &= ~((kind == Kind.WALL) & (points[:, 1] > scene.tank.hi[1]))  # the back wall hides nothing
         elif dim == 3:  # perspective: leave out the tank walls between the camera and the water
-            keep = ~((kind == Kind.WALL) & ((points[:, 0] < tank_lo[0]) | (points[:, 1] < tank_lo[1])))
+            keep &= ~((kind == Kind.WALL) & ((points[:, 0] < tank_lo[0]) | (points[:, 1] < tank_lo[1])))
         for field in fields:
             where = "" if dim == 2 or view == "perspective" else f", section y = {points[keep, 1].min():.3g} m"
             title = (f"{scene.name} ({variant}, {dim}D)  t = {snap['t']:.3f} s  {field}{where}")
