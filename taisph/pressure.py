@@ -25,7 +25,7 @@ import taichi as ti
 from .kernels import EPS_R, alpha, dwdr_cubic, grad_w_cubic
 from .kinds import Kind
 
-CONTACT_DISTANCE = 1.25  # dx: wall_wet = "contact" walls are wet with a fluid centre nearer than this (1 dx touching)
+CONTACT_DISTANCE = 1.25  # dx: wall_wet = "contact": water touches a plate with a fluid centre nearer than this
 
 
 @dataclass
@@ -87,10 +87,12 @@ class PressureSolver:
         Walls, "extrapolated": an unknown where it is wet, i.e. its fluid-only density is at least
         ratio * rho_open (rho_open: that density if all open space around it were water); a dry or half-wet
         wall, such as one at or above the waterline, is p = 0 like the free surface it meets.
-        With wall_wet = "contact" an extrapolated wall is an unknown only where water touches it: a fluid centre
-        within CONTACT_DISTANCE dx (water at rest against a wall lies 1 dx from the first wall layer) and a
-        fluid unknown among its neighbours. A plate above an air gap narrower than 2h is then p = 0 instead of
-        taking p_f - rho0 g (z_w - z_f) < 0 from water across the air (about -1.3 kPa at dx = 0.1 m).
+        With wall_wet = "contact" a plate particle (Kind.PLATE) is an unknown only where water touches the plate:
+        among its neighbours a fluid unknown that lies within CONTACT_DISTANCE dx of some plate particle (water
+        at rest against a wall lies 1 dx from the first wall layer). A plate above an air gap narrower than 2h
+        is then p = 0 instead of taking p_f - rho0 g (z_w - z_f) < 0 from water across the air (about -1.3 kPa
+        at dx = 0.1 m). Other walls are as with "fluid": a bed's deeper layers, 2-3 dx from the water, must
+        stay unknowns.
         Walls, "fluid" (Sec. 2.4): like fluid, against their own reference density rho_ref.
         """
         n = int(self._classify(pairs))
@@ -112,19 +114,22 @@ class PressureSolver:
             if u == 0:
                 self.pt.p[i] = 0.0
         if ti.static(self.extrapolated and self.contact):
-            for i in range(self.pt.n[None]):  # after the loop above: reads fluid flags, writes only walls
-                if self.pt.kind[i] != Kind.FLUID and self.pt.unknown[i] == 1:
-                    beside = 0
-                    touching = 0
-                    for k in range(pairs.start[i], pairs.start[i + 1]):
-                        j = pairs.j[k]
-                        if self.pt.kind[j] == Kind.FLUID:
-                            if self.pt.unknown[j] == 1:
-                                beside = 1
+            for j in range(self.pt.n[None]):  # scratch: 1 for a fluid unknown within contact of a plate particle
+                self.z[j] = 0.0
+                if self.pt.kind[j] == Kind.FLUID and self.pt.unknown[j] == 1:
+                    for k in range(pairs.start[j], pairs.start[j + 1]):
+                        i = pairs.j[k]
+                        if self.pt.kind[i] == Kind.PLATE:
                             d = self.pt.x[i] - self.pt.x[j]
                             if d.dot(d) < self.contact_r2:
-                                touching = 1
-                    if beside == 0 or touching == 0:
+                                self.z[j] = 1.0
+            for i in range(self.pt.n[None]):  # reads the fluid's scratch, writes only plate particles
+                if self.pt.kind[i] == Kind.PLATE and self.pt.unknown[i] == 1:
+                    touched = 0
+                    for k in range(pairs.start[i], pairs.start[i + 1]):
+                        if self.z[pairs.j[k]] > 0.5:
+                            touched = 1
+                    if touched == 0:
                         self.pt.unknown[i] = 0
                         self.pt.p[i] = 0.0
                         n_unknown -= 1

@@ -298,8 +298,8 @@ class Numerics:
     pressure_gradient: str = "hybrid"   # "symmetric" (Eq. 18), "difference" or "hybrid" (see operators.py)
     wall_rows: str = "extrapolated"     # "extrapolated" (p_w from fluid p and rho g) or "fluid" (Sec. 2.4)
     wall_wet_ratio: float = 0.0         # extrapolated walls: unknown when rho_fluid >= ratio * rho_open (> 0)
-    wall_wet: str = "fluid"             # extrapolated walls: unknown beside any fluid ("fluid"), or only where
-    #                                     water touches them ("contact"; a plate above an air gap is dry)
+    wall_wet: str = "fluid"             # extrapolated walls: unknown beside any fluid ("fluid"); "contact": plate
+    #                                     particles only where water touches the plate (dry above an air gap)
     wall_contact: float = 0.4           # no fluid centre nearer than this * dx to a wall face (0: off; operators)
     position_update: str = "trapezoid"  # "trapezoid" (Eq. 15) or "euler" (r^{n+1} = r^n + dt u^{n+1})
     shifting: float = 4.0               # particle-shifting coefficient A (0: off; Skillen et al. 2013 use 1-6)
