@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 
 from .scene import (DampingZone, FluidBlock, Fluid, ForceGauge, Numerics, PressureProbe, Scene, Sensor, Slope,
-                    SurgeFront, Tank, WaveGauge, WaveMaker)
+                    SolidBox, SurgeFront, Tank, WaveGauge, WaveMaker)
 
 
 def _numerics(numerics, variant, overrides, **scene_defaults):
@@ -116,6 +116,12 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
     if not (isinstance(dx, (int, float)) and 0 < dx <= depth / 8):
         raise ValueError(f"dx={dx!r} must resolve the depth {depth} m with at least 8 particles: use dx <= "
                          f"{depth / 8:g}")
+    n_depth = depth / dx
+    if abs(n_depth - round(n_depth)) > 1e-6 * max(1.0, n_depth):
+        n = max(8, round(n_depth))
+        raise ValueError(f"dx={dx!r} does not divide the depth {depth} m ({n_depth:.3f} spacings): the lattice would "
+                         f"stand the water {math.floor(n_depth) * dx:.4f} m deep instead; use dx = depth / n, e.g. "
+                         f"{depth / n:.6g} or {depth / (n + 1):.6g} m")
     g = (material or Fluid()).g
     wave = LinearWave(H=H, T=T, d=depth, g=g)
     wave.check()  # breaking by steepness or depth: ValueError naming the limit
@@ -170,10 +176,131 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
                  damping=damping, slope=beach, material=material or Fluid(), numerics=numerics, t_end=t_end)
 
 
+# The paper's sensor layout (Fig. 3 of Zheng et al. 2014): 5 x 5, 15 cm apart, the outer ones 7.5 cm from the
+# edges of the 0.75 m plate. Positions are (along x from the plate's leading edge, across y from its centre line).
+PAPER_SENSORS = tuple((0.075 + 0.15 * row, -0.3 + 0.15 * col) for row in range(5) for col in range(5))
+
+
+def sensor_number(row: int, col: int) -> int:
+    """The number of the sensor in `row` (0 at the leading, seaward edge) and `col` (0 at the lowest y) of the
+    paper's 5 x 5 layout: 5 row + col + 1, so 1 is the seaward corner at low y, 13 the plate's centre."""
+    return 5 * row + col + 1
+
+
+def mirror_sensor(number: int) -> int:
+    """The sensor that the centre-line symmetry maps `number` onto (col -> 4 - col)."""
+    row, col = divmod(number - 1, 5)
+    return sensor_number(row, 4 - col)
+
+
+def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 0.8, dx: float = 0.05,
+                 clearance: float | None = None, plate_x: float = 3.0, plate_length: float = 0.75,
+                 plate_width: float = 0.75, thickness: float | None = None, width: float = 1.5,
+                 symmetry: bool = False, plate: bool = True, sensors: tuple | None = None,
+                 working_length: float = 3.8, absorber: str = "damping", ramp_periods: float = 2.0,
+                 t_end: float = 14.0, variant: str = "corrected", numerics: Numerics | None = None,
+                 material: Fluid | None = None, **numerics_overrides) -> Scene:
+    """Regular waves slamming the underside of a fixed horizontal plate (Sec. 3.2 of Zheng et al. 2014): the
+    `wave_flume` (H, T, depth, absorber, working_length, ramp as there) with a plate `plate_length` x
+    `plate_width` (m; 0.75 x 0.75) whose underside is `clearance` (m; None: 0.3 H) above still water and whose
+    leading edge is `plate_x` (m) from the paddle, centred across a flume `width` (m) wide. The plate is a
+    solid `thickness` (m; None: 2 dx, a wall layer on each face, which is all the kernel support of the water
+    under it needs) on its own lattice.
+
+    Sensors `s1`..`s25` (the paper's Eqs. 21-22 on a 2h patch) and probes `p1`..`p25` (Shepard-normalised)
+    under the plate at `sensors` ((along x from the leading edge, across y from the centre line) in m; None:
+    the paper's 5 x 5 layout, numbered by `sensor_number`); force `uplift` on the plate (`uplift_z` is the
+    uplift). The probes leave out the hydrostatic term rho g (z_j - z_probe), which across an air gap would
+    read suction, and the walls default to wall_wet = "contact" for the same reason (pressure.py). Gauges g100, g200 and L1 as in the flume. `symmetry`: model the half y >= 0 of the flume, the
+    centre line a wall (a mirror for the pressure; the walls exert no shear at these resolutions), keeping
+    the sensors with y >= 0; `mirror_sensor` gives the twin of a sensor that is left out. `plate=False`
+    removes the plate (and its sensors) to measure the incident wave at its position. 2D: the plate is a
+    strip across the flume, the sensors those on its centre line.
+
+    Default width: the paper gives none, and its 231,424 particles fit no plausible width at dx = 5 cm with
+    its 5 m domain. 1.5 m = 2 B leaves B/2 of water beside the plate on each side, so the water that the
+    plate pushes sideways escapes as around a deck in open water instead of being channelled."""
+    import warnings
+    from dataclasses import replace
+
+    if not isinstance(dim, int) or dim not in (2, 3):
+        raise ValueError(f"dim={dim!r} must be 2 or 3")
+    clearance = 0.3 * H if clearance is None else clearance
+    if not (isinstance(clearance, (int, float)) and clearance > 0):
+        raise ValueError(f"clearance={clearance!r} puts the plate's underside at or below still water: this scene "
+                         f"is an elevated plate, give a clearance > 0 m (the paper's is 0.3 H = {0.3 * H:g} m)")
+    if not plate_length > 0 or not plate_width > 0:
+        raise ValueError(f"the plate {plate_length!r} x {plate_width!r} m must have positive sides")
+    if numerics is None:
+        numerics_overrides.setdefault("wall_wet", "contact")  # a dry plate reads 0, not suction across the gap
+    base = wave_flume(dim=dim, H=H, T=T, depth=depth, dx=dx, absorber=absorber, working_length=working_length,
+                      width=0.5 * width if symmetry else width, ramp_periods=ramp_periods, gauges=(1.0, 2.0),
+                      t_end=t_end, variant=variant, numerics=numerics, material=material, **numerics_overrides)
+    x_p = base.wave_maker.x
+    thickness = 2 * dx if thickness is None else thickness
+    if not thickness >= 2 * dx * (1 - 1e-9):
+        raise ValueError(f"thickness={thickness!r} m is under 2 dx = {2 * dx:g} m: the plate then has no wall layer "
+                         f"on each face; use thickness >= {2 * dx:g} m or refine dx")
+    near = 0.5 * base.wave_maker.motion(depth, base.material.g).stroke + 2 * dx
+    if not plate_x > near:
+        raise ValueError(f"plate_x={plate_x!r} m puts the plate's leading edge within the paddle's stroke plus "
+                         f"2 dx ({near:.3f} m from the paddle): move it further out")
+    if plate_x + plate_length > working_length + 1e-9:
+        raise ValueError(f"the plate runs from {plate_x:g} to {plate_x + plate_length:g} m from the paddle, beyond "
+                         f"the working length {working_length:g} m (the absorber starts there): lengthen "
+                         f"working_length to >= {plate_x + plate_length:g} m or move the plate")
+    lo_z = depth + clearance
+    if lo_z + thickness > base.tank.hi[-1] + 1e-9:
+        raise ValueError(f"the plate's top {lo_z + thickness:g} m lies above the tank ({base.tank.hi[-1]:g} m high): "
+                         f"lower the clearance {clearance:g} m or the thickness {thickness:g} m")
+    if dim == 3:
+        y_c = 0.0 if symmetry else 0.5 * width
+        if plate_width > width + 1e-9:
+            raise ValueError(f"plate_width={plate_width:g} m is wider than the flume width={width:g} m: the plate "
+                             f"must fit across the flume")
+        y_lo = 0.0 if symmetry else y_c - 0.5 * plate_width
+        across_lo, across_hi = (y_lo,), (y_c + 0.5 * plate_width,)
+    else:
+        y_c, across_lo, across_hi = None, (), ()
+    box = SolidBox(lo=(x_p + plate_x,) + across_lo + (lo_z,), hi=(x_p + plate_x + plate_length,) + across_hi +
+                   (lo_z + thickness,))
+    layout = PAPER_SENSORS if sensors is None else tuple(tuple(float(v) for v in s) for s in sensors)
+    if sensors is None and (abs(plate_length - 0.75) > 1e-9 or abs(plate_width - 0.75) > 1e-9):
+        # the paper's layout scaled to the plate: same relative positions
+        layout = tuple((x / 0.75 * plate_length, y / 0.75 * plate_width) for x, y in PAPER_SENSORS)
+    found = []
+    for n, (sx, sy) in enumerate(layout, start=1):
+        if len((sx, sy)) != 2:
+            raise ValueError(f"sensor {n}: {sx, sy} must be (along x from the leading edge, across y) in m")
+        if not (0 <= sx <= plate_length and abs(sy) <= 0.5 * plate_width):
+            raise ValueError(f"sensor {n} at ({sx:g}, {sy:g}) m lies off the plate, whose underside spans 0-"
+                             f"{plate_length:g} m from the leading edge and +-{0.5 * plate_width:g} m across: put "
+                             f"it on the plate")
+        if dim == 2 and abs(sy) > 1e-9:
+            continue  # a 2D plate is a strip: only the centre-line sensors
+        if dim == 3 and symmetry and sy < -1e-9:
+            continue  # its twin mirror_sensor(n) is in the model
+        found.append((n, (x_p + plate_x + sx,) + (() if dim == 2 else (y_c + sy,)) + (lo_z,)))
+    gauges = tuple(replace(g, position=(g.position[0],) + (() if dim == 2 else (y_c,))) for g in base.gauges
+                   if not g.name.startswith("r"))
+    if clearance < dx and plate:
+        warnings.warn(f"plate_impact: the clearance {clearance:g} m between still water and the plate is under "
+                      f"dx = {dx:g} m, so the air gap is under-resolved (the paper's own dx = 5 cm run has this): "
+                      f"the first contact comes early and the impact is smeared", UserWarning, stacklevel=2)
+    if not plate:
+        return replace(base, name="plate_impact", gauges=gauges)
+    uplift = ForceGauge("uplift", lo=box.lo, hi=box.hi)  # the plate's particles lie inside its box
+    return replace(base, name="plate_impact", gauges=gauges, solids=(box,),
+                   sensors=tuple(Sensor(f"s{n}", pos, normal="-z") for n, pos in found),
+                   probes=tuple(PressureProbe(f"p{n}", pos, hydrostatic=False) for n, pos in found),
+                   forces=(uplift,))
+
+
 SCENES = {
     "hydrostatic": (hydrostatic, "still water in a tank; probe 'bed' against p = rho g d"),
     "dam_break": (dam_break, "a x 2a water column collapsing on a dry bed; front 'front' against Martin & Moyce"),
     "wave_flume": (wave_flume, "regular waves from a piston paddle; gauges along the flume against linear theory"),
+    "plate_impact": (plate_impact, "regular waves slamming a horizontal plate 0.3H above still water; 25 sensors"),
 }
 
 

@@ -87,6 +87,7 @@ def test_2d_corrected_variant_meets_every_bound_for_ten_seconds(corrected_2d):
     assert all(ok for ok, _ in b.values()), b
 
 
+@pytest.mark.slow  # 55 s; a stability finding (docs/stability.md), kept out of the 15-minute default run
 @pytest.mark.xfail(strict=True, reason="Eq. 11's gain 1 damps too weakly with the trapezoid update: a corner "
                                         "mode grows from about 5 s (0.05 m/s and bed probe 10 % off by 10 s)")
 def test_2d_corrected_variant_with_eq11_gain_of_one_meets_every_bound_for_ten_seconds():

@@ -1,0 +1,161 @@
+"""The plate_impact scene (Sec. 3.2 of Zheng et al. 2014): geometry, sensors, symmetry, bad input, the dry
+plate, and demos/plate_impact.py --quick end to end."""
+import json
+import math
+import os
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from taisph import scenes
+from taisph.geometry import build_particles
+from taisph.kinds import Kind
+from taisph.probes import _wall_sets
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def quiet(**kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return scenes.plate_impact(**kw)
+
+
+def test_sensor_numbering_and_mirror():
+    assert scenes.sensor_number(0, 0) == 1 and scenes.sensor_number(2, 2) == 13 and scenes.sensor_number(4, 4) == 25
+    assert [scenes.mirror_sensor(n) for n in (1, 9, 13, 25)] == [5, 7, 13, 21]
+    xs = sorted({x for x, _ in scenes.PAPER_SENSORS})
+    ys = sorted({y for _, y in scenes.PAPER_SENSORS})
+    np.testing.assert_allclose(xs, [0.075, 0.225, 0.375, 0.525, 0.675])   # 15 cm apart, 7.5 cm from the edges
+    np.testing.assert_allclose(ys, [-0.3, -0.15, 0.0, 0.15, 0.3])
+
+
+@pytest.mark.parametrize("dx", [0.05, 0.8 / 12])
+def test_plate_geometry_keeps_the_clearance_and_the_layout(dx):
+    sc = quiet(dim=3, dx=dx)
+    d = build_particles(sc)
+    plate = d.kind == Kind.PLATE
+    z = d.x[plate, 2]
+    x_p = sc.wave_maker.x
+    underside = 0.8 + 0.3 * 0.125
+    # the lowest plate layer lies half a spacing above the underside: the clearance is where the paper puts it
+    assert z.min() == pytest.approx(underside + 0.5 * dx, abs=1e-9)
+    assert len(np.unique(np.round(z, 9))) == 2                       # a wall layer on each face
+    s = 0.75 / round(0.75 / dx)  # the plate's own spacing: a whole number of sites along its side
+    assert d.x[plate, 0].min() - 0.5 * s == pytest.approx(x_p + 3.0, abs=1e-9)
+    assert d.x[plate, 0].max() + 0.5 * s == pytest.approx(x_p + 3.75, abs=1e-9)
+    assert d.x[plate, 1].min() - 0.5 * s == pytest.approx(0.75 - 0.375, abs=1e-9)
+    # no fluid particle nearer than dx to a plate particle at rest, and the water ends at still water level
+    fl = d.kind == Kind.FLUID
+    assert d.x[fl, 2].max() == pytest.approx(0.8 - 0.5 * dx)
+    names = [s.name for s in sc.sensors]
+    assert names == [f"s{n}" for n in range(1, 26)] and len(sc.probes) == 25
+    s1 = sc.sensors[0]
+    assert s1.position == pytest.approx((x_p + 3.075, 0.75 - 0.3, underside)) and s1.normal == "-z"
+    assert sc.forces[0].name == "uplift"
+
+
+def test_half_width_keeps_the_sensors_at_y_ge_0_and_the_centre_line_patch_on_the_plate():
+    full, half = quiet(dim=3, dx=0.05), quiet(dim=3, dx=0.05, symmetry=True)
+    assert half.tank.size[1] == pytest.approx(0.5 * full.tank.size[1])
+    kept = sorted(int(s.name[1:]) for s in half.sensors)
+    assert kept == sorted(n for n in range(1, 26) if (n - 1) % 5 >= 2)
+    d = build_particles(half)
+    members, _, areas = _wall_sets(half, d)
+    k = [s.name for s in half.sensors].index("s13")
+    # the centre-line patch reaches over the symmetry wall, but holds only the plate's own particles, and its
+    # area counts only their columns: it reads the mean pressure on the plate's half of the patch
+    assert np.all(d.kind[members[k]] == Kind.PLATE) and np.all(d.x[members[k], 1] > 0)
+    columns = len(np.unique(np.round(d.x[members[k]][:, :2] / 0.005).astype(int), axis=0))
+    assert areas[k] == pytest.approx(columns * 0.05 ** 2)
+
+
+def test_2d_plate_is_a_strip_with_the_centre_line_sensors():
+    sc = quiet(dim=2, dx=0.05)
+    assert [s.name for s in sc.sensors] == ["s3", "s8", "s13", "s18", "s23"]
+    assert scenes.plate_impact(dim=2, dx=0.025).solids[0].lo[1] == pytest.approx(0.8375)
+
+
+def test_plate_removed_gives_the_flume_with_its_gauges():
+    sc = quiet(dim=3, dx=0.05, plate=False)
+    assert sc.solids == () and sc.sensors == () and {"g100", "g200", "L1"} <= {g.name for g in sc.gauges}
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(clearance=0.0), "at or below still water"),
+    (dict(clearance=-0.05), "at or below still water"),
+    (dict(plate_x=3.5), "beyond the working length"),
+    (dict(plate_x=0.02), "within the paddle's stroke"),
+    (dict(plate_width=1.6), "wider than the flume"),
+    (dict(sensors=((0.1, 0.0), (0.8, 0.0))), "lies off the plate"),
+    (dict(sensors=((0.1, 0.5),)), "lies off the plate"),
+    (dict(thickness=0.05), "under 2 dx"),
+    (dict(clearance=0.5), "above the tank"),
+    (dict(dx=0.075), "does not divide the depth"),   # the water would stand 0.825 m deep
+])
+def test_bad_input_is_refused_before_compute(kw, match):
+    with pytest.raises(ValueError, match=match):
+        quiet(**{"dim": 3, "dx": 0.05, **kw})
+
+
+def test_a_clearance_under_dx_warns_that_the_gap_is_under_resolved():
+    with pytest.warns(UserWarning, match="under-resolved"):
+        scenes.plate_impact(dim=3, dx=0.05)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        scenes.plate_impact(dim=2, dx=0.025)    # 3.75 cm > 2.5 cm: no warning
+
+
+@pytest.mark.parametrize("wall_wet", ["fluid", "contact"])
+def test_a_dry_plate_over_still_water_reads_zero_only_with_contact_walls(wall_wet):
+    """At dx = 0.1 m the 3.75 cm gap is under 2h: the water's top layers lie in the plate's kernel. Walls that
+    extrapolate p_f - rho g (z_w - z_f) across the gap read suction; "contact" walls are dry (p = 0)."""
+    import taisph
+    sc = quiet(dim=2, dx=0.1, t_end=0.1, wall_wet=wall_wet)
+    sim = taisph.Simulation(sc)
+    sim.run(max_steps=5)
+    p_plate = sim.state_by_pid()["p"][sim.data.kind == Kind.PLATE]
+    read = dict(zip(sim.series_names()["probes"], sim.samples["probes"]))
+    if wall_wet == "contact":
+        assert np.all(p_plate == 0.0)
+        # Eq. 22 still sees the water's second layer at the edge of the kernel across the gap: a few Pa
+        assert abs(read["s13"]) < 10.0
+    else:
+        # the lowest plate layer lies 0.1375 m above the top water particles: about -rho g 0.14 m
+        assert p_plate.min() < -0.5 * 1000 * 9.81 * 0.1375
+        assert read["s13"] < -100.0
+
+
+def test_quick_demo_writes_every_output(tmp_path):
+    pytest.importorskip("matplotlib", reason="the demo's figures need matplotlib: pip install -e '.[render]'")
+    out = tmp_path / "pi"
+    env = dict(os.environ)
+    cmd = [sys.executable, str(ROOT / "demos" / "plate_impact.py"), "--quick", "--out", str(out)]
+    res = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=900)
+    assert res.returncode == 0, res.stderr[-3000:]
+    for v in ("corrected", "standard"):
+        assert (out / f"{v}.h5").stat().st_size > 0
+        assert list((out / "vtk" / v).glob("*.pvd")) and list((out / "vtk" / v).glob("*.vtp"))
+    for fig in ("fig4_series.png", "fig7_isolines.png", "fig8_significant.png"):
+        assert (out / fig).stat().st_size > 10_000
+    summary = json.loads((out / "summary.json").read_text())
+    assert "Significant peak pressure" in (out / "summary.md").read_text()
+    import taisph
+    for v in ("corrected", "standard"):
+        c = summary["costs"][v]
+        assert c["particles"] > 10_000 and c["steps"] > 100 and c["particle_steps_per_s"] > 0
+        run = taisph.read_run(out / f"{v}.h5")
+        assert run.attrs["status"] == "complete" if "status" in run.attrs else True
+        for name, series in run.probes.items():
+            assert np.all(np.isfinite(series)), name
+        assert np.all(np.isfinite(run.forces["uplift_z"]))
+        assert len(summary["summaries"][v]["sensors"]) == 15
+    pics = sorted((out / "renders").glob("*.png")) if (out / "renders").exists() else []
+    how = summary["renders"].get("how", "")
+    if how.startswith("skipped"):
+        pytest.skip(f"renders: {how}")
+    assert len(pics) == 12, pics   # 3 times x 2 fields x 2 views
