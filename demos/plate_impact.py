@@ -1,0 +1,287 @@
+"""Regular waves slamming the underside of a horizontal plate: the case of Sec. 3.2 of Zheng et al. (2014).
+
+    python demos/plate_impact.py                  # coarse (dx = 6.7 cm, half width, to 12 s): ~30 min on 2 cores
+    python demos/plate_impact.py --quick          # dx = 10 cm to 3.6 s: a smoke run of every output (minutes)
+    python demos/plate_impact.py --paper          # the paper's dx = 5 cm, 40 s (hours on a CPU; use a GPU)
+    python demos/plate_impact.py --dx 0.05 --t-end 14 --full-width --variants corrected --out runs/pi
+
+H = 0.125 m, T = 1.4 s in 0.8 m of water; a 0.75 m square plate 0.3 H above still water, its leading edge 3.0 m
+from the paddle, 25 sensors under it (scenes.plate_impact). Each variant (standard and corrected ISPH by
+default) is one run file under --out. Written beside them:
+
+    vtk/<variant>/        a .vtp per snapshot and a .pvd for ParaView
+    renders/              pressure and speed at 0.2 T, 0.5 T, 0.8 T of the last whole impact: 3D and front views
+    fig4_series.png       pressure at sensors 1, 9, 13, standard against corrected (Fig. 4 of the paper)
+    fig7_isolines.png     isolines of the significant peak pressure under the plate (Fig. 7)
+    fig8_significant.png  significant peak pressure per sensor (Fig. 8)
+    summary.md / .json    the numbers: per-sensor significant peaks, onset lags against c, period, oscillation
+                          and suction after the peak of each variant, the cost of each run
+
+The defaults are coarse so that a CPU finishes: at dx = 6.7 cm the wave is H/dx = 1.9 and the 3.75 cm air gap
+is 0.56 spacings, so first contact comes early and peaks are smeared. dx must divide the 0.8 m depth. With the symmetry plane (the default;
+--full-width turns it off) sensors that lie at y < 0 are read from their mirror twins.
+"""
+import argparse
+import json
+import math
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+import taisph
+from taisph import backend, scenes
+from taisph.impact import plate_summary
+from taisph.vtk import export_run
+
+FIG4_SENSORS = (1, 9, 13)
+
+
+def parse(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--dx", type=float, default=None, help="particle spacing (m), dividing the 0.8 m depth; "
+                    "default 0.8/12 = 0.0667")
+    ap.add_argument("--t-end", type=float, default=None, help="simulated time (s); default 12")
+    ap.add_argument("--variants", default="corrected,standard", help="comma-separated ISPH variants")
+    ap.add_argument("--full-width", action="store_true", help="model the whole flume width, no symmetry plane")
+    ap.add_argument("--width", type=float, default=None, help="flume width (m), default 1.5 (--quick: 1.0)")
+    ap.add_argument("--quick", action="store_true", help="dx = 0.1 m, 1.0 m wide, to 3.6 s, one ramp period: every "
+                    "output, fast (the wave has not settled: no impact statistics)")
+    ap.add_argument("--paper", action="store_true", help="the paper's dx = 0.05 m and 40 s")
+    ap.add_argument("--arch", default="auto", choices=("auto", "cpu", "cuda"))
+    ap.add_argument("--out", default="runs/plate_impact", help="output directory")
+    ap.add_argument("--no-render", action="store_true", help="skip the pyvista renders")
+    a = ap.parse_args(argv)
+    if a.quick and a.paper:
+        ap.error("--quick and --paper exclude each other")
+    preset = dict(dx=0.1, t_end=3.6, ramp=1.0, width=1.0) if a.quick else \
+        dict(dx=0.05, t_end=40.0, ramp=2.0, width=1.5) if a.paper else dict(dx=0.8 / 12, t_end=12.0, ramp=2.0, width=1.5)
+    a.dx = preset["dx"] if a.dx is None else a.dx
+    a.t_end = preset["t_end"] if a.t_end is None else a.t_end
+    a.ramp = preset["ramp"]
+    a.width = preset["width"] if a.width is None else a.width
+    a.variants = [v.strip() for v in a.variants.split(",") if v.strip()]
+    return a, ap
+
+
+def build(a, variant):
+    import warnings
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        scene = scenes.plate_impact(dim=3, dx=a.dx, t_end=a.t_end, width=a.width, symmetry=not a.full_width,
+                                    ramp_periods=a.ramp, variant=variant)
+    return scene, [str(w.message) for w in caught]
+
+
+def run_variant(a, scene, out: pathlib.Path, label: str):
+    T = scene.wave_maker.T
+    # checkpoints every period; dense snapshots (T/20) over the last 1.5 periods for the impact pictures
+    dense = np.arange(max(a.t_end - 1.5 * T, 0.0), a.t_end, T / 20)
+    sim = taisph.Simulation(scene)
+    print(f"[{label}] {sim.n:,} particles ({sim.data.n_fluid:,} fluid), dx = {scene.dx} m, to {a.t_end} s",
+          flush=True)
+    t0 = time.perf_counter()
+    path = out / f"{label}.h5"
+    sim.run(out=path, progress=True, snapshot_every=T, snapshot_times=dense)
+    wall = time.perf_counter() - t0
+    return path, dict(particles=sim.n, fluid=sim.data.n_fluid, steps=sim.step_count, wall_s=wall,
+                      particle_steps_per_s=sim.n * sim.step_count / wall,
+                      ms_per_step=1e3 * wall / max(sim.step_count, 1),
+                      cg_iters=float(np.mean(taisph.read_run(path).steps["cg_iters"])))
+
+
+def value_of(summary, number, kind="sensor", key="significant"):
+    """A sensor's figure, from its mirror twin where the symmetry plane left it out."""
+    s = summary["sensors"]
+    if number not in s:
+        number = scenes.mirror_sensor(number)
+    return s[number].get(kind, {}).get(key, math.nan) if number in s else math.nan
+
+
+def series_of(run, number, kind="s"):
+    name = f"{kind}{number}"
+    if name not in run.probes:
+        name = f"{kind}{scenes.mirror_sensor(number)}"
+    return run.probes[name]
+
+
+def impact_times(run, summary):
+    """The start of the last whole impact in the dense snapshots: the first row-0 onset after which 0.8 T
+    still lies in the run; None if the run saw none (then the pictures fall back to the last period)."""
+    T = summary["T"]
+    t = run.t
+    dense_from = t[-1] - 1.5 * T
+    p = np.max([run.probes[n] for n in run.probes if n.startswith("s") and
+                int(n[1:]) in (1, 2, 3, 4, 5)], axis=0)
+    starts = []
+    above = p >= summary["threshold"]
+    rising = np.nonzero(above[1:] & ~above[:-1])[0] + 1
+    for k in rising:
+        if t[k] >= dense_from and t[k] + 0.8 * T <= t[-1] + 1e-9:
+            if not starts or t[k] - starts[-1] > 0.5 * T:
+                starts.append(t[k])
+    return starts[-1] if starts else None
+
+
+def figures(out, runs, summaries, scene):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    files = []
+    labels = list(runs)
+    fig, axes = plt.subplots(len(FIG4_SENSORS), 1, figsize=(8, 7), sharex=True)
+    for ax, n in zip(axes, FIG4_SENSORS):
+        for label in labels:
+            r = runs[label]
+            ax.plot(r.t, series_of(r, n) / 1e3, lw=0.8, label=label)
+        ax.set_ylabel(f"sensor {n} (kPa)")
+        ax.axhline(0.0, color="k", lw=0.4)
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper left", fontsize=8)
+    axes[-1].set_xlabel("t (s)")
+    fig.suptitle(f"Pressure under the plate (Eqs. 21-22), dx = {scene.dx} m")
+    fig.tight_layout()
+    files.append(out / "fig4_series.png")
+    fig.savefig(files[-1], dpi=110)
+    plt.close(fig)
+
+    label = labels[0]
+    grid = np.full((5, 5), np.nan)
+    for n in range(1, 26):
+        row, col = divmod(n - 1, 5)
+        grid[row, col] = value_of(summaries[label], n)
+    xs = 0.075 + 0.15 * np.arange(5)
+    ys = -0.3 + 0.15 * np.arange(5)
+    fig, ax = plt.subplots(figsize=(5.5, 5))
+    if np.isfinite(grid).sum() >= 4 and np.nanmax(grid) > np.nanmin(grid):
+        cs = ax.contour(ys, xs, np.nan_to_num(grid / 1e3, nan=0.0), levels=8, cmap="viridis")
+        ax.clabel(cs, fmt="%.2f", fontsize=7)
+    ax.scatter(*np.meshgrid(ys, xs), c="k", s=8)
+    for n in range(1, 26):
+        row, col = divmod(n - 1, 5)
+        ax.annotate(str(n), (ys[col], xs[row]), textcoords="offset points", xytext=(3, 3), fontsize=6)
+    ax.set_xlim(-0.375, 0.375)
+    ax.set_ylim(0.0, 0.75)
+    ax.set_xlabel("y across the flume (m)")
+    ax.set_ylabel("x from the leading edge (m), waves travel up")
+    ax.set_title(f"significant peak pressure (kPa), {label}")
+    fig.tight_layout()
+    files.append(out / "fig7_isolines.png")
+    fig.savefig(files[-1], dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(9, 3.8))
+    width = 0.8 / len(labels)
+    for i, label in enumerate(labels):
+        vals = [value_of(summaries[label], n) / 1e3 for n in range(1, 26)]
+        ax.bar(np.arange(1, 26) + (i - 0.5 * (len(labels) - 1)) * width, vals, width, label=label)
+    ax.set_xlabel("sensor")
+    ax.set_ylabel("significant peak (kPa)")
+    ax.set_xticks(range(1, 26))
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, axis="y")
+    ax.set_title("significant peak pressure: mean of the highest third of per-wave peaks")
+    fig.tight_layout()
+    files.append(out / "fig8_significant.png")
+    fig.savefig(files[-1], dpi=110)
+    plt.close(fig)
+    return files
+
+
+def renders(out, path, run, summary, scene):
+    from taisph.render import render_snapshot
+    T = summary["T"]
+    start = impact_times(run, summary)
+    note = "onset at the leading edge"
+    if start is None:
+        start, note = run.t[-1] - T, "no impact onset in the dense snapshots: the last period instead"
+    plate = scene.solids[0]
+    y_c = plate.lo[1] if summary["half_width"] else 0.5 * (plate.lo[1] + plate.hi[1])
+    region = ((plate.lo[0] - 1.2, scene.tank.lo[1], 0.3), (plate.hi[0] + 0.6, scene.tank.hi[1], scene.tank.hi[2]))
+    files = []
+    for frac in (0.2, 0.5, 0.8):
+        files += render_snapshot(path, time=start + frac * T, out_dir=out / "renders", section_y=y_c,
+                                 region=region, tag=f"{frac:.1f}T", window_size=(1000, 600))
+    return files, dict(impact_start=float(start), how=note)
+
+
+def write_summary(out, a, scene, costs, summaries, warnings_, render_info, files):
+    lines = [f"# Plate impact, dx = {scene.dx} m, to {a.t_end} s ({'full width' if a.full_width else 'half width, symmetry plane'})",
+             "", f"taisph {taisph.__version__}, arch {backend.current().arch} {backend.current().precision}", ""]
+    if warnings_:
+        lines += ["Warnings:", ""] + [f"- {w}" for w in warnings_] + [""]
+    if scene.dx > 0.05 + 1e-9:
+        lines += [f"Coarse: H/dx = {scene.wave_maker.H / scene.dx:.2f}, the air gap is "
+                  f"{0.3 * scene.wave_maker.H / scene.dx:.2f} dx; use --paper or a GPU for the paper's resolution.", ""]
+    lines += ["| variant | particles | steps | wall (s) | ms/step | particle-steps/s | CG iterations |",
+              "|---|---|---|---|---|---|---|"]
+    for label, c in costs.items():
+        lines.append(f"| {label} | {c['particles']:,} | {c['steps']} | {c['wall_s']:.0f} | {c['ms_per_step']:.0f} | "
+                     f"{c['particle_steps_per_s']:.3g} | {c['cg_iters']:.1f} |")
+    lines += ["", "Significant peak pressure (Pa; mean of the highest third of per-wave peaks, paper's sensor "
+              "estimate / Shepard probe):", "",
+              "| sensor | row | " + " | ".join(summaries) + " |", "|---|---|" + "---|" * len(summaries)]
+    for n in range(1, 26):
+        cells = [f"{value_of(s, n):.0f} / {value_of(s, n, 'probe'):.0f}" for s in summaries.values()]
+        lines.append(f"| {n} | {(n - 1) // 5} | " + " | ".join(cells) + " |")
+    lines += ["", "Checks:", ""]
+    for label, s in summaries.items():
+        lags = ", ".join(f"row {r}: {1e3 * v['lag']:.0f} ms (x/c {1e3 * v['expected']:.0f})"
+                         for r, v in s["row_lags"].items())
+        osc = np.nanmedian([e["sensor"]["oscillation"] for e in s["sensors"].values()])
+        suc = np.nanmedian([e["sensor"]["suction_share"] for e in s["sensors"].values()])
+        lines += [f"- **{label}**: {s['windows']} waves analysed from {s['t_start']:.1f} s; uplift peaks every "
+                  f"{s['uplift_period']:.3f} s (T = {s['T']}); significant peaks {s['peak_range'][0]:.0f}-"
+                  f"{s['peak_range'][1]:.0f} Pa (sanity band 300-10,000); onset lags {lags}; median oscillation "
+                  f"{osc:.2f} (1: one rise and fall), suction share after the peak {100 * suc:.1f} %"
+                  + ("" if not math.isfinite(s["mirror_difference"]) else
+                     f"; largest mirror-sensor difference {100 * s['mirror_difference']:.1f} % of the mean")]
+    lines += ["", f"Pictures at {render_info.get('impact_start', float('nan')):.3f} s + 0.2, 0.5, 0.8 T "
+              f"({render_info.get('how', 'not rendered')}).", ""]
+    lines += [f"- {f.relative_to(out)}" for f in files]
+    (out / "summary.md").write_text("\n".join(lines) + "\n")
+    (out / "summary.json").write_text(json.dumps(dict(costs=costs, summaries=summaries, warnings=warnings_,
+                                                      renders=render_info, dx=scene.dx, t_end=a.t_end),
+                                                 indent=1, default=float))
+
+
+def main(argv=None):
+    a, ap = parse(argv)
+    try:
+        built = {v: build(a, v) for v in a.variants}   # every bad input raises here, before any compute
+    except ValueError as e:
+        ap.error(str(e))
+    if not a.variants:
+        ap.error("--variants names no variant")
+    out = pathlib.Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    taisph.init(arch=a.arch, quiet=True)
+    for w in built[a.variants[0]][1]:
+        print(f"warning: {w}", file=sys.stderr)
+    costs, runs, summaries, paths = {}, {}, {}, {}
+    for v in a.variants:
+        scene = built[v][0]
+        paths[v], costs[v] = run_variant(a, scene, out, v)
+        runs[v] = taisph.read_run(paths[v])
+        summaries[v] = plate_summary(runs[v])
+        export_run(paths[v], out / "vtk" / v)
+    scene = built[a.variants[0]][0]
+    files = figures(out, runs, summaries, scene)
+    render_info = {}
+    if not a.no_render:
+        from taisph.render import RenderBackendError
+        try:
+            pics, render_info = renders(out, paths[a.variants[0]], runs[a.variants[0]], summaries[a.variants[0]],
+                                        scene)
+            files += pics
+        except RenderBackendError as e:
+            print(f"renders skipped: {e}", file=sys.stderr)
+            render_info = dict(how=f"skipped: {e}")
+    write_summary(out, a, scene, costs, summaries, built[a.variants[0]][1], render_info, files)
+    print((out / "summary.md").read_text())
+
+
+if __name__ == "__main__":
+    main()
