@@ -92,7 +92,8 @@ class PressureSolver:
         at rest against a wall lies 1 dx from the first wall layer). A plate above an air gap narrower than 2h
         is then p = 0 instead of taking p_f - rho0 g (z_w - z_f) < 0 from water across the air (about -1.3 kPa
         at dx = 0.1 m). Other walls are as with "fluid": a bed's deeper layers, 2-3 dx from the water, must
-        stay unknowns.
+        stay unknowns. A wet plate particle takes the hydrostatic term rho0 g.(x_w - x_f) only from fluid
+        unknowns: from a free-surface neighbour (p = 0, air beyond it) it would read suction through air.
         Walls, "fluid" (Sec. 2.4): like fluid, against their own reference density rho_ref.
         """
         n = int(self._classify(pairs))
@@ -194,7 +195,13 @@ class PressureSolver:
                         fb = 0
                 self.coef[k] = c
                 dsum += c
-                ext += c * self.rho_g.dot(x_ij)
+                if ti.static(self.contact):
+                    # a plate takes the hydrostatic step only through water: beyond a free-surface neighbour
+                    # (p = 0 at its centre, air above) there is no water column to the plate
+                    if self.pt.kind[i] != Kind.PLATE or self.pt.unknown[j] == 1:
+                        ext += c * self.rho_g.dot(x_ij)
+                else:
+                    ext += c * self.rho_g.dot(x_ij)
                 ext_acc += c * self.wall_acc[None].dot(x_ij)
                 if fb:
                     ti.atomic_add(self.fallbacks[None], 1)
