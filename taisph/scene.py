@@ -17,6 +17,11 @@ VARIANTS = {
 }
 
 
+def _version() -> str:
+    from . import __version__
+    return __version__
+
+
 def _vec(name: str, value, dim: int | None = None) -> tuple[float, ...]:
     try:
         out = tuple(float(v) for v in value)
@@ -575,8 +580,13 @@ class Scene:
             d["damping"] = DampingZone(**d["damping"])
         if d.get("slope") is not None:
             d["slope"] = Slope(**d["slope"])
-        d["material"] = Fluid(**d.get("material", {}))
-        d["numerics"] = Numerics(**d.get("numerics", {}))
+        for key, part in (("material", Fluid), ("numerics", Numerics)):
+            given = dict(d.get(key, {}))
+            extra = set(given) - {f.name for f in fields(part)}
+            if extra:
+                raise ValueError(f"scene {key} has unknown fields {sorted(extra)}: written by another taisph "
+                                 f"version (this is {_version()}), or edited by hand")
+            d[key] = part(**given)
         return cls(**d)
 
     @classmethod

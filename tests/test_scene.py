@@ -63,3 +63,23 @@ def test_capacity_is_checked_before_generating_particles():
     sc = scenes.hydrostatic(dim=3, dx=0.001, max_particles=1000)
     with pytest.raises(CapacityError, match="max_particles"):
         build_particles(sc)
+
+
+def test_a_scene_from_another_version_gives_a_clear_error():
+    import json
+    d = json.loads(scenes.hydrostatic(dx=0.1).to_json())
+    d["numerics"]["a_future_option"] = "x"
+    with pytest.raises(ValueError, match=r"numerics has unknown fields \['a_future_option'\]: written by another"):
+        Scene.from_dict(d)
+    d = json.loads(scenes.hydrostatic(dx=0.1).to_json())
+    d["material"]["colour"] = "blue"
+    with pytest.raises(ValueError, match="material has unknown fields"):
+        Scene.from_dict(d)
+
+
+def test_plate_scene_round_trips_through_json():
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sc = scenes.plate_impact(dim=3, dx=0.1, symmetry=True)
+    assert Scene.from_json(sc.to_json()) == sc
