@@ -1,9 +1,9 @@
 """Regular waves slamming the underside of a horizontal plate: the case of Sec. 3.2 of Zheng et al. (2014).
 
-    python demos/plate_impact.py                  # coarse (dx = 6.7 cm, half width, to 12 s): ~30 min on 2 cores
-    python demos/plate_impact.py --quick          # dx = 10 cm to 3.6 s: a smoke run of every output (minutes)
+    python demos/plate_impact.py                  # coarse (dx = 8 cm, whole width, to 12 s): ~30 min on 2 cores
+    python demos/plate_impact.py --quick          # dx = 10 cm, half width, to 3.6 s: every output (minutes)
     python demos/plate_impact.py --paper          # the paper's dx = 5 cm, 40 s (hours on a CPU; use a GPU)
-    python demos/plate_impact.py --dx 0.05 --t-end 14 --full-width --variants corrected --out runs/pi
+    python demos/plate_impact.py --dx 0.05 --t-end 14 --symmetry --variants corrected --out runs/pi
 
 H = 0.125 m, T = 1.4 s in 0.8 m of water; a 0.75 m square plate 0.3 H above still water, its leading edge 3.0 m
 from the paddle, 25 sensors under it (scenes.plate_impact). Each variant (standard and corrected ISPH by
@@ -17,9 +17,10 @@ default) is one run file under --out. Written beside them:
     summary.md / .json    the numbers: per-sensor significant peaks, onset lags against c, period, oscillation
                           and suction after the peak of each variant, the cost of each run
 
-The defaults are coarse so that a CPU finishes: at dx = 6.7 cm the wave is H/dx = 1.9 and the 3.75 cm air gap
-is 0.56 spacings, so first contact comes early and peaks are smeared. dx must divide the 0.8 m depth. With the symmetry plane (the default;
---full-width turns it off) sensors that lie at y < 0 are read from their mirror twins.
+The defaults are coarse so that a CPU finishes: at dx = 8 cm the wave is H/dx = 1.6 and the 3.75 cm air gap
+is 0.47 spacings, so first contact comes early and peaks are smeared. dx must divide the 0.8 m depth.
+--symmetry models half the width with a symmetry plane (sensors at y < 0 are then read from their mirror
+twins); it is not the default because it has not been shown to hold (README, the plate-impact case).
 """
 import argparse
 import json
@@ -41,13 +42,14 @@ FIG4_SENSORS = (1, 9, 13)
 def parse(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--dx", type=float, default=None, help="particle spacing (m), dividing the 0.8 m depth; "
-                    "default 0.8/12 = 0.0667")
+                    "default 0.08")
     ap.add_argument("--t-end", type=float, default=None, help="simulated time (s); default 12")
     ap.add_argument("--variants", default="corrected,standard", help="comma-separated ISPH variants")
-    ap.add_argument("--full-width", action="store_true", help="model the whole flume width, no symmetry plane")
+    ap.add_argument("--symmetry", action="store_true", help="model half the width with a symmetry plane (not shown "
+                    "to hold yet: see the README)")
     ap.add_argument("--width", type=float, default=None, help="flume width (m), default 1.5 (--quick: 1.0)")
-    ap.add_argument("--quick", action="store_true", help="dx = 0.1 m, 1.0 m wide, to 3.6 s, one ramp period: every "
-                    "output, fast (the wave has not settled: no impact statistics)")
+    ap.add_argument("--quick", action="store_true", help="dx = 0.1 m, 1.0 m wide, half width, to 3.6 s, one ramp period: "
+                    "every output, fast (the wave has not settled: no impact statistics)")
     ap.add_argument("--paper", action="store_true", help="the paper's dx = 0.05 m and 40 s")
     ap.add_argument("--arch", default="auto", choices=("auto", "cpu", "cuda"))
     ap.add_argument("--out", default="runs/plate_impact", help="output directory")
@@ -56,11 +58,12 @@ def parse(argv=None):
     if a.quick and a.paper:
         ap.error("--quick and --paper exclude each other")
     preset = dict(dx=0.1, t_end=3.6, ramp=1.0, width=1.0) if a.quick else \
-        dict(dx=0.05, t_end=40.0, ramp=2.0, width=1.5) if a.paper else dict(dx=0.8 / 12, t_end=12.0, ramp=2.0, width=1.5)
+        dict(dx=0.05, t_end=40.0, ramp=2.0, width=1.5) if a.paper else dict(dx=0.08, t_end=12.0, ramp=2.0, width=1.5)
     a.dx = preset["dx"] if a.dx is None else a.dx
     a.t_end = preset["t_end"] if a.t_end is None else a.t_end
     a.ramp = preset["ramp"]
     a.width = preset["width"] if a.width is None else a.width
+    a.symmetry = a.symmetry or a.quick  # the smoke run is the cheaper half model; it exercises the mirror twins
     a.variants = [v.strip() for v in a.variants.split(",") if v.strip()]
     return a, ap
 
@@ -69,7 +72,7 @@ def build(a, variant):
     import warnings
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        scene = scenes.plate_impact(dim=3, dx=a.dx, t_end=a.t_end, width=a.width, symmetry=not a.full_width,
+        scene = scenes.plate_impact(dim=3, dx=a.dx, t_end=a.t_end, width=a.width, symmetry=a.symmetry,
                                     ramp_periods=a.ramp, variant=variant)
     return scene, [str(w.message) for w in caught]
 
@@ -208,7 +211,7 @@ def renders(out, path, run, summary, scene):
 
 
 def write_summary(out, a, scene, costs, summaries, warnings_, render_info, files):
-    lines = [f"# Plate impact, dx = {scene.dx} m, to {a.t_end} s ({'full width' if a.full_width else 'half width, symmetry plane'})",
+    lines = [f"# Plate impact, dx = {scene.dx} m, to {a.t_end} s ({'half width, symmetry plane' if a.symmetry else 'whole width'})",
              "", f"taisph {taisph.__version__}, arch {backend.current().arch} {backend.current().precision}", ""]
     if warnings_:
         lines += ["Warnings:", ""] + [f"- {w}" for w in warnings_] + [""]
