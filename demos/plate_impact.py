@@ -1,6 +1,6 @@
 """Regular waves slamming the underside of a horizontal plate: the case of Sec. 3.2 of Zheng et al. (2014).
 
-    python demos/plate_impact.py                  # coarse (dx = 8 cm, whole width, to 12 s): ~30 min on 2 cores
+    python demos/plate_impact.py                  # coarse (dx = 8 cm, whole width, to 12 s): ~15 min on 2 cores
     python demos/plate_impact.py --quick          # dx = 10 cm, half width, to 3.6 s: every output (minutes)
     python demos/plate_impact.py --paper          # the paper's dx = 5 cm, 40 s (hours on a CPU; use a GPU)
     python demos/plate_impact.py --dx 0.05 --t-end 14 --symmetry --variants corrected --out runs/pi
@@ -159,9 +159,15 @@ def figures(out, runs, summaries, scene):
     ys = -0.3 + 0.15 * np.arange(5)
     fig, ax = plt.subplots(figsize=(5.5, 5))
     if np.isfinite(grid).sum() >= 4 and np.nanmax(grid) > np.nanmin(grid):
-        cs = ax.contour(ys, xs, np.nan_to_num(grid / 1e3, nan=0.0), levels=8, cmap="viridis")
+        # a sensor that saw no wave above the threshold has no peak: left out of the isolines, not read as 0
+        cs = ax.contour(ys, xs, np.ma.masked_invalid(grid / 1e3), levels=8, cmap="viridis")
         ax.clabel(cs, fmt="%.2f", fontsize=7)
-    ax.scatter(*np.meshgrid(ys, xs), c="k", s=8)
+    yy, xx = np.meshgrid(ys, xs)
+    wet = np.isfinite(grid)
+    ax.scatter(yy[wet], xx[wet], c="k", s=8)
+    ax.scatter(yy[~wet], xx[~wet], facecolors="none", edgecolors="k", s=14, label="no wave above threshold")
+    if (~wet).any():
+        ax.legend(loc="lower left", fontsize=7)
     for n in range(1, 26):
         row, col = divmod(n - 1, 5)
         ax.annotate(str(n), (ys[col], xs[row]), textcoords="offset points", xytext=(3, 3), fontsize=6)
@@ -185,7 +191,8 @@ def figures(out, runs, summaries, scene):
     ax.set_xticks(range(1, 26))
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, axis="y")
-    ax.set_title("significant peak pressure: mean of the highest third of per-wave peaks")
+    ax.set_title("significant peak pressure: mean of the highest third of per-wave peaks (no bar: no wave above "
+                 "0.1 rho g H)", fontsize=9)
     fig.tight_layout()
     files.append(out / "fig8_significant.png")
     fig.savefig(files[-1], dpi=110)
