@@ -159,3 +159,43 @@ def test_quick_demo_writes_every_output(tmp_path):
     if how.startswith("skipped"):
         pytest.skip(f"renders: {how}")
     assert len(pics) == 12, pics   # 3 times x 2 fields x 2 views
+
+
+# -- the physical checks of issue 5 on the 2D strip (slow: about a minute) --------------------------------------
+# No measured series of this case is public; the bounds are the reference notes' (tests/data/README.md):
+# peaks in 0.3-10 kPa, repeating at T within 1 %, onsets lagging row to row by about x / c.
+
+@pytest.fixture(scope="module")
+def plate_2d(tmp_path_factory):
+    import taisph
+    from taisph.impact import plate_summary
+    sc = quiet(dim=2, dx=0.05, t_end=12.0)
+    path = tmp_path_factory.mktemp("plate") / "plate.h5"
+    taisph.Simulation(sc).run(out=path)
+    return plate_summary(taisph.read_run(path))
+
+
+@pytest.mark.slow
+def test_2d_plate_significant_peaks_lie_in_the_sanity_band(plate_2d):
+    assert plate_2d["windows"] >= 4
+    peaks = [e["sensor"]["significant"] for e in plate_2d["sensors"].values()]
+    assert all(300.0 <= p <= 10_000.0 for p in peaks), peaks       # measured 1.2-2.3 kPa
+    # the paper's estimate and the Shepard probe agree within a factor of 2 at every sensor (measured 3-30 %)
+    for e in plate_2d["sensors"].values():
+        assert 0.5 < e["sensor"]["significant"] / e["probe"]["significant"] < 2.0
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured: the uplift peaks repeat every 1.372 s, 2.0 % short of T = 1.4 s "
+                                       "(1 % bound), with four waves at dx = 0.05 m")
+def test_2d_plate_uplift_repeats_at_the_wave_period(plate_2d):
+    assert plate_2d["uplift_period"] == pytest.approx(plate_2d["T"], rel=0.01)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured: rows 1-4 lag row 0 by 18, 61, 92, 205 ms against x/c = 73, 146, "
+                                       "219, 292 ms: the onset runs ahead of the crest (row 1 by 75 %)")
+def test_2d_plate_onset_lags_follow_the_phase_speed(plate_2d):
+    for row, v in plate_2d["row_lags"].items():
+        if row > 0:
+            assert v["lag"] == pytest.approx(v["expected"], rel=0.5), (row, v)
