@@ -88,10 +88,11 @@ def run_variant(a, scene, out: pathlib.Path, label: str):
     path = out / f"{label}.h5"
     sim.run(out=path, progress=True, snapshot_every=T, snapshot_times=dense)
     wall = time.perf_counter() - t0
-    return path, dict(particles=sim.n, fluid=sim.data.n_fluid, steps=sim.step_count, wall_s=wall,
-                      particle_steps_per_s=sim.n * sim.step_count / wall,
-                      ms_per_step=1e3 * wall / max(sim.step_count, 1),
-                      cg_iters=float(np.mean(taisph.read_run(path).steps["cg_iters"])))
+    run = taisph.read_run(path)
+    return path, run, dict(particles=sim.n, fluid=sim.data.n_fluid, steps=sim.step_count, wall_s=wall,
+                           particle_steps_per_s=sim.n * sim.step_count / wall,
+                           ms_per_step=1e3 * wall / max(sim.step_count, 1),
+                           cg_iters=float(np.mean(run.steps["cg_iters"])))
 
 
 def value_of(summary, number, kind="sensor", key="significant"):
@@ -273,8 +274,7 @@ def main(argv=None):
     costs, runs, summaries, paths = {}, {}, {}, {}
     for v in a.variants:
         scene = built[v][0]
-        paths[v], costs[v] = run_variant(a, scene, out, v)
-        runs[v] = taisph.read_run(paths[v])
+        paths[v], runs[v], costs[v] = run_variant(a, scene, out, v)
         summaries[v] = plate_summary(runs[v])
         export_run(paths[v], out / "vtk" / v)
     scene = built[a.variants[0]][0]

@@ -188,12 +188,12 @@ def build_particles(scene: Scene) -> ParticleData:
         paddle = in_pad[is_wall]
         kind_wall[paddle] = Kind.MOVING_WALL
         face_wall[~paddle] = _wall_faces(x_wall[~paddle], grid[near | in_pad], h, dim, dx)
-    solid_parts = [_solid_particles(scene, k, grid[interior], mass) for k in range(len(scene.solids))]
+    solid_parts = [_solid_particles(scene, k, mass) for k in range(len(scene.solids))]
     if solid_parts:
         # the tank walls' own densities and faces see the solids as walls, not as open space
         x_solid = np.concatenate([p[0] for p in solid_parts])
         rho_wall += mass * kernel_sums(x_wall, x_solid, h, dim)
-        for x_s, rho_s, open_s, face_s in solid_parts:
+        for x_s, rho_s, _, _ in solid_parts:
             rho_s += mass * (kernel_sums(x_s, x_wall, h, dim) + kernel_sums(x_s, x_solid, h, dim))
         x_wall = np.concatenate([x_wall, x_solid])
         rho_wall = np.concatenate([rho_wall] + [p[1] for p in solid_parts])
@@ -227,7 +227,7 @@ def _solid_sites(lo, hi, dx, extra: int = 0):
     return sites, mask
 
 
-def _solid_particles(scene: Scene, k: int, interior_sites: np.ndarray, mass: float):
+def _solid_particles(scene: Scene, k: int, mass: float):
     """Particles of solids[k] on its own lattice: (x, rho from the open space only, rho_open, face). Its open
     space is its lattice extended 2h + dx beyond its faces, inside the tank interior and outside other solids
     (a plate against a symmetry wall has no open space beyond that wall)."""

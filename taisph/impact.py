@@ -46,17 +46,22 @@ class Impacts:
 
     @property
     def period(self) -> float:
-        """Mean time between consecutive peaks (s); NaN with fewer than two."""
-        return float(np.mean(np.diff(self.t_peak))) if self.n > 1 else math.nan
+        """Mean time between the peaks of consecutive windows (s; a dry window between two wet ones breaks the
+        pair); NaN without such a pair."""
+        if self.n < 2:
+            return math.nan
+        step = np.diff(self.window)
+        pairs = np.abs(step - np.min(step)) < 1e-6 * max(1.0, float(np.min(step)))
+        return float(np.mean(np.diff(self.t_peak)[pairs])) if pairs.any() else math.nan
 
 
 def significant_peak(peaks, fraction: float = 1 / 3) -> float:
     """Mean of the highest `fraction` of `peaks` (at least one of them); NaN for none."""
+    if not 0 < fraction <= 1:
+        raise ValueError(f"fraction={fraction!r} must be in (0, 1], e.g. 1/3")
     peaks = np.sort(np.asarray(peaks, float))[::-1]
     if len(peaks) == 0:
         return math.nan
-    if not 0 < fraction <= 1:
-        raise ValueError(f"fraction={fraction!r} must be in (0, 1], e.g. 1/3")
     return float(peaks[: max(1, int(math.floor(fraction * len(peaks) + 1e-9)))].mean())
 
 
@@ -109,7 +114,7 @@ def impacts(t, p, T: float, *, t_start: float = 0.0, t_stop: float | None = None
 def row_lags(found: dict, rows: dict) -> dict:
     """Onset lag (s) of each row after row 0: found {sensor: Impacts} cut with the same windows, rows
     {sensor: row}. The lag of a row is the median, over its sensors and the waves that row 0 also saw, of the
-    onset minus that wave's mean row-0 onset; NaN where no wave matches."""
+    onset minus that wave's mean row-0 onset, less row 0's own (so row 0 is 0); NaN where no wave matches."""
     ref = {}
     for s, r in rows.items():
         if r == 0:
@@ -121,28 +126,38 @@ def row_lags(found: dict, rows: dict) -> dict:
         d = [o - ref[round(a, 9)] for s, rr in rows.items() if rr == r
              for a, o in zip(found[s].window, found[s].onset) if round(a, 9) in ref]
         out[r] = float(np.median(d)) if d else math.nan
-    return out
+    return {r: v - out[0] for r, v in out.items()} if 0 in out else out
 
 
 def sensor_layout(scene) -> dict:
     """{sensor name: (number, row, col, x from the leading edge, y from the centre line)} of a plate_impact
-    scene's sensors (names s<number>, numbered by `scenes.sensor_number`)."""
+    scene's sensors (names s<number>). Rows and columns are the ranks of the sensors' distinct x and y (the
+    paper's layout: row 0 at the leading edge, col 0 at the lowest y, as `scenes.sensor_number`)."""
     plate = scene.solids[0]
     dim = scene.dim
     y_c = None
     if dim == 3:
         y_c = plate.lo[1] if _is_half(scene) else 0.5 * (plate.lo[1] + plate.hi[1])
+    xy = {s.name: (s.position[0] - plate.lo[0], 0.0 if dim == 2 else s.position[1] - y_c) for s in scene.sensors}
+    xs = np.unique(np.round([v[0] for v in xy.values()], 6))
+    ys = np.unique(np.round([v[1] for v in xy.values()], 6))
+    if dim == 3 and _is_half(scene):
+        ys = np.unique(np.concatenate([ys, -ys]))   # the columns the mirror twins fill
+    elif dim == 2:
+        ys = np.array([0.0])
     out = {}
-    for s in scene.sensors:
-        n = int(s.name[1:])
-        row, col = divmod(n - 1, 5)
-        out[s.name] = (n, row, col, s.position[0] - plate.lo[0], 0.0 if dim == 2 else s.position[1] - y_c)
+    for name, (x, y) in xy.items():
+        row = int(np.searchsorted(xs, round(x, 6)))
+        col = int(np.searchsorted(ys, round(y, 6))) + (2 if dim == 2 else 0)
+        out[name] = (int(name[1:]), row, col, x, y)
     return out
 
 
 def _is_half(scene) -> bool:
-    """Whether a plate_impact scene models the half y >= 0 (its plate starts on the tank's y = 0 face)."""
-    return scene.dim == 3 and abs(scene.solids[0].lo[1] - scene.tank.lo[1]) < 1e-9
+    """Whether a plate_impact scene models the half y >= 0 (its plate starts on the tank's y = 0 face and ends
+    short of the far one)."""
+    plate, tank = scene.solids[0], scene.tank
+    return scene.dim == 3 and abs(plate.lo[1] - tank.lo[1]) < 1e-9 and plate.hi[1] < tank.hi[1] - 1e-9
 
 
 def plate_summary(run, *, t_start: float | None = None, threshold: float | None = None,
@@ -174,8 +189,6 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
     for name, (n, row, col, sx, sy) in layout.items():
         entry = dict(number=n, row=row, col=col, x=sx, y=sy)
         for kind, key in (("sensor", name), ("probe", f"p{n}")):
-            if key not in run.probes:
-                continue
             im = impacts(t, run.probes[key], T, threshold=threshold, suction=suction, windows=windows)
             if kind == "sensor":
                 found[name] = im
@@ -189,7 +202,8 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
     spacing = {r: float(np.mean([v[3] for v in layout.values() if v[1] == r])) for r in lags}
     x0 = spacing.get(0, 0.0)
     lag_rows = {r: dict(lag=lags[r], expected=(spacing[r] - x0) / wave.c) for r in lags}
-    up = impacts(t, uplift, T, threshold=threshold * 1e-3, windows=windows)
+    area = float(np.prod(np.asarray(plate.size[:-1])))  # m^2 (m in 2D): the uplift of the threshold pressure
+    up = impacts(t, uplift, T, threshold=threshold * area, windows=windows)
     half = _is_half(scene)
     asym = math.nan
     if scene.dim == 3 and not half:
@@ -201,5 +215,5 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
     return dict(T=T, c=wave.c, t_start=t_start, t_end=float(t[-1]), threshold=threshold, windows=len(windows),
                 half_width=half, sensors=sensors, row_lags=lag_rows,
                 uplift_significant=up.significant, uplift_period=up.period, uplift_waves=up.n,
-                peak_range=(float(np.nanmin(all_sig)), float(np.nanmax(all_sig))) if all_sig else (math.nan,) * 2,
+                peak_range=(float(min(all_sig)), float(max(all_sig))) if all_sig else (math.nan,) * 2,
                 mirror_difference=asym)

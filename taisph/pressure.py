@@ -60,6 +60,8 @@ class PressureSolver:
         self.rho0 = float(rho0)
         self.wet_ratio = float(wall_wet_ratio)
         self.contact = wall_wet == "contact"
+        if self.contact and not dx > 0:
+            raise ValueError(f"wall_wet='contact' needs the particle spacing: dx={dx!r}")
         self.contact_r2 = (CONTACT_DISTANCE * dx) ** 2
         self.hydro_consistent = bool(hydrostatic_consistency)
         self.rho_g = ti.Vector([rho0 * g for g in gravity])

@@ -297,6 +297,9 @@ def render_snapshot(path, time: float | None = None, out_dir=".", *, fields=("pr
             keep &= ~((kind == Kind.WALL) & (points[:, 1] > scene.tank.hi[1]))  # the back wall hides nothing
         elif dim == 3:  # perspective: leave out the tank walls between the camera and the water
             keep &= ~((kind == Kind.WALL) & ((points[:, 0] < tank_lo[0]) | (points[:, 1] < tank_lo[1])))
+        if not keep.any():
+            raise ValueError(f"nothing to draw in the {view} view: region={region!r} and section_y={section_y!r} "
+                             f"leave no particle")
         for field in fields:
             where = "" if dim == 2 or view == "perspective" else f", section y = {points[keep, 1].min():.3g} m"
             title = (f"{scene.name} ({variant}, {dim}D)  t = {snap['t']:.3f} s  {field}{where}")

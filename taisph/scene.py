@@ -324,6 +324,8 @@ class Numerics:
     def __post_init__(self):
         if self.variant not in VARIANTS:
             raise ValueError(f"variant={self.variant!r} is not known: choose one of {', '.join(VARIANTS)}")
+        if self.wall_wet == "contact" and self.wall_rows != "extrapolated":
+            raise ValueError("wall_wet='contact' classifies extrapolated wall rows: it needs wall_rows='extrapolated'")
         for name, allowed in CHOICES.items():
             if getattr(self, name) not in allowed:
                 raise ValueError(f"Numerics.{name}={getattr(self, name)!r} is not known: choose one of "

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .scene import (DampingZone, FluidBlock, Fluid, ForceGauge, Numerics, PressureProbe, Scene, Sensor, Slope,
                     SolidBox, SurgeFront, Tank, WaveGauge, WaveMaker)
 
@@ -211,7 +213,8 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
     under the plate at `sensors` ((along x from the leading edge, across y from the centre line) in m; None:
     the paper's 5 x 5 layout, numbered by `sensor_number`); force `uplift` on the plate (`uplift_z` is the
     uplift). The probes leave out the hydrostatic term rho g (z_j - z_probe), which across an air gap would
-    read suction, and the walls default to wall_wet = "contact" for the same reason (pressure.py). Gauges g100, g200 and L1 as in the flume. `symmetry`: model the half y >= 0 of the flume, the
+    read suction, and the walls default to wall_wet = "contact" for the same reason (pressure.py). Gauges g100, g200, L1 as in the flume, and g<plate_x in cm> at the
+    plate's leading edge (g300). `symmetry`: model the half y >= 0 of the flume, the
     centre line a wall (a mirror for the pressure; the walls exert no shear at these resolutions), keeping
     the sensors with y >= 0; `mirror_sensor` gives the twin of a sensor that is left out. `plate=False`
     removes the plate (and its sensors) to measure the incident wave at its position. 2D: the plate is a
@@ -233,18 +236,24 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
         raise ValueError(f"the plate {plate_length!r} x {plate_width!r} m must have positive sides")
     if numerics is None:
         numerics_overrides.setdefault("wall_wet", "contact")  # a dry plate reads 0, not suction across the gap
+    from .waves import LinearWave, PistonMotion
+    g = (material or Fluid()).g
+    near = 0.5 * PistonMotion(LinearWave(H=H, T=T, d=depth, g=g), ramp_periods=ramp_periods).stroke + 2 * dx
+    if not plate_x > near:
+        raise ValueError(f"plate_x={plate_x!r} m puts the plate's leading edge within the paddle's stroke plus "
+                         f"2 dx ({near:.3f} m from the paddle): move it further out")
+    if symmetry and sensors is not None:
+        raise ValueError("symmetry=True reads the sensors at y < 0 from their mirror twins, which needs the paper's "
+                         "layout: leave sensors=None, or model the whole width")
     base = wave_flume(dim=dim, H=H, T=T, depth=depth, dx=dx, absorber=absorber, working_length=working_length,
-                      width=0.5 * width if symmetry else width, ramp_periods=ramp_periods, gauges=(1.0, 2.0),
+                      width=0.5 * width if symmetry else width, ramp_periods=ramp_periods,
+                      gauges=(1.0, 2.0, plate_x),
                       t_end=t_end, variant=variant, numerics=numerics, material=material, **numerics_overrides)
     x_p = base.wave_maker.x
     thickness = 2 * dx if thickness is None else thickness
     if not thickness >= 2 * dx * (1 - 1e-9):
         raise ValueError(f"thickness={thickness!r} m is under 2 dx = {2 * dx:g} m: the plate then has no wall layer "
                          f"on each face; use thickness >= {2 * dx:g} m or refine dx")
-    near = 0.5 * base.wave_maker.motion(depth, base.material.g).stroke + 2 * dx
-    if not plate_x > near:
-        raise ValueError(f"plate_x={plate_x!r} m puts the plate's leading edge within the paddle's stroke plus "
-                         f"2 dx ({near:.3f} m from the paddle): move it further out")
     if plate_x + plate_length > working_length + 1e-9:
         raise ValueError(f"the plate runs from {plate_x:g} to {plate_x + plate_length:g} m from the paddle, beyond "
                          f"the working length {working_length:g} m (the absorber starts there): lengthen "
@@ -269,9 +278,10 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
         # the paper's layout scaled to the plate: same relative positions
         layout = tuple((x / 0.75 * plate_length, y / 0.75 * plate_width) for x, y in PAPER_SENSORS)
     found = []
-    for n, (sx, sy) in enumerate(layout, start=1):
-        if len((sx, sy)) != 2:
-            raise ValueError(f"sensor {n}: {sx, sy} must be (along x from the leading edge, across y) in m")
+    for n, pos in enumerate(layout, start=1):
+        if len(pos) != 2:
+            raise ValueError(f"sensor {n}: {pos} must be (along x from the leading edge, across y) in m")
+        sx, sy = pos
         if not (0 <= sx <= plate_length and abs(sy) <= 0.5 * plate_width):
             raise ValueError(f"sensor {n} at ({sx:g}, {sy:g}) m lies off the plate, whose underside spans 0-"
                              f"{plate_length:g} m from the leading edge and +-{0.5 * plate_width:g} m across: put "
@@ -283,6 +293,14 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
         found.append((n, (x_p + plate_x + sx,) + (() if dim == 2 else (y_c + sy,)) + (lo_z,)))
     gauges = tuple(replace(g, position=(g.position[0],) + (() if dim == 2 else (y_c,))) for g in base.gauges
                    if not g.name.startswith("r"))
+    spacing = [s / max(1, round(s / dx)) for s in box.size[:-1]]
+    scale = float(np.prod([dx / s for s in spacing]))
+    if plate and abs(scale - 1.0) > 0.01:
+        warnings.warn(f"plate_impact: the plate's sides are no whole number of dx = {dx:g} m, so its own lattice "
+                      f"has spacing {', '.join(f'{s:.4g}' for s in spacing)} m; with every particle of the same mass "
+                      f"its uplift force reads {scale:.3f} x the pressure on it (the sensors divide by dx^2 per "
+                      f"column and are unaffected). Use a dx that divides {plate_length:g} and the plate's width "
+                      f"for an exact uplift", UserWarning, stacklevel=2)
     if clearance < dx and plate:
         warnings.warn(f"plate_impact: the clearance {clearance:g} m between still water and the plate is under "
                       f"dx = {dx:g} m, so the air gap is under-resolved (the paper's own dx = 5 cm run has this): "

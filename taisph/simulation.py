@@ -258,6 +258,9 @@ class Simulation:
         extra = sorted(float(v) for v in snapshot_times)
         if extra and out is None:
             raise ValueError("snapshot_times needs a run file: give out=PATH")
+        if not all(math.isfinite(v) and self.t <= v <= t_end for v in extra):
+            raise ValueError(f"snapshot_times must lie within the run, {self.t:g}-{t_end:g} s, got {extra[0]:g}-"
+                             f"{extra[-1]:g} s")
         writer = None
         if out is not None:
             writer = RunWriter(out, self.scene, self.backend.as_dict(), self.series_names(),

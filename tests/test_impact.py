@@ -64,6 +64,7 @@ def test_dry_windows_and_a_dry_series_give_no_impact():
     t, p = slam_series([1000.0, 0.0, 0.0, 1000.0, 1000.0])
     found = impacts(t, p, T, threshold=300.0)   # the hump (200 Pa) alone is under the threshold
     assert found.n == 3
+    assert found.period == pytest.approx(T, rel=1e-3)   # the gap over the dry windows is not a period
     none = impacts(t, np.zeros_like(t), T)
     assert none.n == 0 and math.isnan(none.significant) and math.isnan(none.period)
 

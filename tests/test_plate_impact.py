@@ -52,6 +52,8 @@ def test_plate_geometry_keeps_the_clearance_and_the_layout(dx):
     # no fluid particle nearer than dx to a plate particle at rest, and the water ends at still water level
     fl = d.kind == Kind.FLUID
     assert d.x[fl, 2].max() == pytest.approx(0.8 - 0.5 * dx)
+    gap = np.min(np.linalg.norm(d.x[fl][:, None, :] - d.x[plate][None, :, :], axis=2).min(axis=0))
+    assert gap >= dx * (1 - 1e-9)
     names = [s.name for s in sc.sensors]
     assert names == [f"s{n}" for n in range(1, 26)] and len(sc.probes) == 25
     s1 = sc.sensors[0]
@@ -96,10 +98,20 @@ def test_plate_removed_gives_the_flume_with_its_gauges():
     (dict(thickness=0.05), "under 2 dx"),
     (dict(clearance=0.5), "above the tank"),
     (dict(dx=0.075), "does not divide the depth"),   # the water would stand 0.825 m deep
+    (dict(symmetry=True, sensors=((0.1, 0.0),)), "needs the paper's layout"),
+    (dict(wall_rows="fluid"), "needs wall_rows='extrapolated'"),
 ])
 def test_bad_input_is_refused_before_compute(kw, match):
     with pytest.raises(ValueError, match=match):
         quiet(**{"dim": 3, "dx": 0.05, **kw})
+
+
+def test_a_plate_off_the_dx_lattice_warns_that_its_uplift_is_scaled():
+    with pytest.warns(UserWarning, match=r"uplift force reads 0\.92"):
+        scenes.plate_impact(dim=3, dx=0.08)                 # 0.75 m is 9.4 spacings: 9 sites of 0.0833 m
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        scenes.plate_impact(dim=2, dx=0.025)                # 30 sites of dx: exact
 
 
 def test_a_clearance_under_dx_warns_that_the_gap_is_under_resolved():
@@ -133,9 +145,8 @@ def test_a_dry_plate_over_still_water_reads_zero_only_with_contact_walls(wall_we
 def test_quick_demo_writes_every_output(tmp_path):
     pytest.importorskip("matplotlib", reason="the demo's figures need matplotlib: pip install -e '.[render]'")
     out = tmp_path / "pi"
-    env = dict(os.environ)
     cmd = [sys.executable, str(ROOT / "demos" / "plate_impact.py"), "--quick", "--out", str(out)]
-    res = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=900)
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
     assert res.returncode == 0, res.stderr[-3000:]
     for v in ("corrected", "standard"):
         assert (out / f"{v}.h5").stat().st_size > 0
@@ -149,7 +160,7 @@ def test_quick_demo_writes_every_output(tmp_path):
         c = summary["costs"][v]
         assert c["particles"] > 10_000 and c["steps"] > 100 and c["particle_steps_per_s"] > 0
         run = taisph.read_run(out / f"{v}.h5")
-        assert run.attrs["status"] == "complete" if "status" in run.attrs else True
+        assert run.attrs["status"] == "complete"
         for name, series in run.probes.items():
             assert np.all(np.isfinite(series)), name
         assert np.all(np.isfinite(run.forces["uplift_z"]))
