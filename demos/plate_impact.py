@@ -243,8 +243,9 @@ def write_summary(out, a, scene, costs, summaries, warnings_, render_info, files
                          for r, v in s["row_lags"].items())
         osc = np.nanmedian([e["sensor"]["oscillation"] for e in s["sensors"].values()])
         suc = np.nanmedian([e["sensor"]["suction_share"] for e in s["sensors"].values()])
-        lines += [f"- **{label}**: {s['windows']} waves analysed from {s['t_start']:.1f} s; uplift peaks every "
-                  f"{s['uplift_period']:.3f} s (T = {s['T']}); significant peaks {s['peak_range'][0]:.0f}-"
+        lines += [f"- **{label}**: {s['windows']} waves analysed from {s['t_start']:.1f} s; sensor peaks every "
+                  f"{s['sensor_period']:.3f} s (median; T = {s['T']}), uplift every {s['uplift_period']:.3f} s, "
+                  f"significant uplift {s['uplift_significant']:.4g} N; significant peaks {s['peak_range'][0]:.0f}-"
                   f"{s['peak_range'][1]:.0f} Pa (sanity band 300-10,000); onset lags {lags}; median oscillation "
                   f"{osc:.2f} (1: one rise and fall), suction share after the peak {100 * suc:.1f} %"
                   + ("" if not math.isfinite(s["mirror_difference"]) else

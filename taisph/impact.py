@@ -166,8 +166,9 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
     Impacts of each wave, with windows common to all sensors (placed on the uplift force's peaks), from
     `t_start` (default: the wave at full height at the plate, ramp + plate distance / c_g) to the end;
     threshold (Pa) 0.1 rho g H by default. Returns plain numbers: per-sensor significant peak, peak count and
-    period, suction share and oscillation (medians over waves), the row onset lags against the phase speed, the
-    significant uplift force and, for a full-width run, the largest difference between mirror sensors."""
+    period, suction share and oscillation (medians over waves), the median of the sensors' periods, the row
+    onset lags against the phase speed, the significant uplift force (its threshold: the pressure threshold
+    times the plate's area) and, for a full-width run, the largest difference between mirror sensors."""
     from .scenes import mirror_sensor
     from .waves import LinearWave
 
@@ -212,8 +213,10 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
         ref = np.nanmean([e["sensor"]["significant"] for e in sensors.values()])
         asym = float(np.nanmax(diffs) / ref) if diffs and ref > 0 else math.nan
     all_sig = [e["sensor"]["significant"] for e in sensors.values() if np.isfinite(e["sensor"]["significant"])]
+    periods = [e["sensor"]["period"] for e in sensors.values() if np.isfinite(e["sensor"]["period"])]
     return dict(T=T, c=wave.c, t_start=t_start, t_end=float(t[-1]), threshold=threshold, windows=len(windows),
                 half_width=half, sensors=sensors, row_lags=lag_rows,
+                sensor_period=float(np.median(periods)) if periods else math.nan,
                 uplift_significant=up.significant, uplift_period=up.period, uplift_waves=up.n,
                 peak_range=(float(min(all_sig)), float(max(all_sig))) if all_sig else (math.nan,) * 2,
                 mirror_difference=asym)
