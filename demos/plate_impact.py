@@ -33,7 +33,7 @@ import numpy as np
 
 import taisph
 from taisph import backend, scenes
-from taisph.impact import plate_summary
+from taisph.impact import plate_summary, sensor_layout
 from taisph.vtk import export_run
 
 FIG4_SENSORS = (1, 9, 13)
@@ -116,8 +116,8 @@ def impact_times(run, summary):
     T = summary["T"]
     t = run.t
     dense_from = t[-1] - 1.5 * T
-    p = np.max([run.probes[n] for n in run.probes if n.startswith("s") and
-                int(n[1:]) in (1, 2, 3, 4, 5)], axis=0)
+    row0 = [name for name, (_, row, *_rest) in sensor_layout(run.scene).items() if row == 0]
+    p = np.max([run.probes[name] for name in row0], axis=0)
     starts = []
     above = p >= summary["threshold"]
     rising = np.nonzero(above[1:] & ~above[:-1])[0] + 1
@@ -156,8 +156,8 @@ def figures(out, runs, summaries, scene):
     for n in range(1, 26):
         row, col = divmod(n - 1, 5)
         grid[row, col] = value_of(summaries[label], n)
-    xs = 0.075 + 0.15 * np.arange(5)
-    ys = -0.3 + 0.15 * np.arange(5)
+    xs = np.unique([x for x, _ in scenes.PAPER_SENSORS])
+    ys = np.unique([y for _, y in scenes.PAPER_SENSORS])
     fig, ax = plt.subplots(figsize=(5.5, 5))
     if np.isfinite(grid).sum() >= 4 and np.nanmax(grid) > np.nanmin(grid):
         # a sensor that saw no wave above the threshold has no peak: left out of the isolines, not read as 0
