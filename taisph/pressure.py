@@ -60,8 +60,9 @@ class PressureSolver:
         self.rho0 = float(rho0)
         self.wet_ratio = float(wall_wet_ratio)
         self.contact = wall_wet == "contact"
-        if self.contact and not dx > 0:
-            raise ValueError(f"wall_wet='contact' needs the particle spacing: dx={dx!r}")
+        if self.contact and not (dx > 0 and self.extrapolated):
+            raise ValueError(f"wall_wet='contact' needs extrapolated wall rows and the particle spacing: "
+                             f"wall_rows={wall_rows!r}, dx={dx!r}")
         self.contact_r2 = (CONTACT_DISTANCE * dx) ** 2
         self.hydro_consistent = bool(hydrostatic_consistency)
         self.rho_g = ti.Vector([rho0 * g for g in gravity])
@@ -116,16 +117,18 @@ class PressureSolver:
             n_unknown += u
             if u == 0:
                 self.pt.p[i] = 0.0
-        if ti.static(self.extrapolated and self.contact):
-            for j in range(self.pt.n[None]):  # scratch: 1 for a fluid unknown within contact of a plate particle
-                self.z[j] = 0.0
-                if self.pt.kind[j] == Kind.FLUID and self.pt.unknown[j] == 1:
-                    for k in range(pairs.start[j], pairs.start[j + 1]):
-                        i = pairs.j[k]
-                        if self.pt.kind[i] == Kind.PLATE:
+            if ti.static(self.contact):
+                # scratch: 1 for a fluid unknown within contact of a plate particle (a fluid flag depends on the
+                # particle's own density only, so it is known here)
+                self.z[i] = 0.0
+                if self.pt.kind[i] == Kind.FLUID and u == 1:
+                    for k in range(pairs.start[i], pairs.start[i + 1]):
+                        j = pairs.j[k]
+                        if self.pt.kind[j] == Kind.PLATE:
                             d = self.pt.x[i] - self.pt.x[j]
                             if d.dot(d) < self.contact_r2:
-                                self.z[j] = 1.0
+                                self.z[i] = 1.0
+        if ti.static(self.contact):
             for i in range(self.pt.n[None]):  # reads the fluid's scratch, writes only plate particles
                 if self.pt.kind[i] == Kind.PLATE and self.pt.unknown[i] == 1:
                     touched = 0

@@ -87,7 +87,7 @@ class ProbeSampler:
 
 def _wall_sets(scene, data):
     """Members (generation indices of wall particles) and the fluid-side filter of every sensor and force gauge.
-    Returns (members, regions, sides, areas): members a list of index arrays, sides (axis, sign, level)."""
+    Returns (members, sides, areas): members a list of index arrays, sides (axis, sign, level)."""
     dim, dx, h = scene.dim, scene.dx, scene.h
     walls = np.nonzero(data.kind != Kind.FLUID)[0]
     xw = data.x[walls]
