@@ -43,7 +43,8 @@ class PressureSolver:
                  eta_factor: float, free_surface_ratio: float, tol: float, max_iter: int,
                  source: str = "density", relaxation: float = 1.0, wall_rows: str = "extrapolated",
                  rho0: float = 1000.0, gravity=(0.0, -9.81), hydrostatic_consistency: bool = True,
-                 wall_wet_ratio: float = 0.0, wall_wet: str = "fluid", dx: float = 0.0):
+                 wall_wet_ratio: float = 0.0, wall_wet: str = "fluid", dx: float = 0.0,
+                 free_surface: str = "density", divergence_threshold: float = 1.5):
         self.pt = particles
         self.dim = particles.dim
         self.h_inv = 1.0 / h
@@ -64,6 +65,9 @@ class PressureSolver:
             raise ValueError(f"wall_wet='contact' needs extrapolated wall rows and the particle spacing: "
                              f"wall_rows={wall_rows!r}, dx={dx!r}")
         self.contact_r2 = (CONTACT_DISTANCE * dx) ** 2
+        self.divergence = free_surface == "divergence"
+        self.div_threshold = float(divergence_threshold)
+        self.volume = self.mass / float(rho0)
         self.hydro_consistent = bool(hydrostatic_consistency)
         self.rho_g = ti.Vector([rho0 * g for g in gravity])
         self.rho0_ = float(rho0)
@@ -86,7 +90,9 @@ class PressureSolver:
     def classify(self, pairs) -> int:
         """Choose the unknowns; returns their number.
 
-        Fluid: free surface by density, Eq. (20): rho* < ratio * rho0 is Dirichlet p = 0.
+        Fluid: free surface by density, Eq. (20): rho* < ratio * rho0 is Dirichlet p = 0; or, with
+        free_surface="divergence", by the divergence of position (Lee et al. 2008), div r_i =
+        -sum_j V_j r_ij dW/dr (fluid and wall neighbours; about dim in the bulk) below the threshold.
         Walls, "extrapolated": an unknown where it is wet, i.e. its fluid-only density is at least
         ratio * rho_open (rho_open: that density if all open space around it were water); a dry or half-wet
         wall, such as one at or above the waterline, is p = 0 like the free surface it meets.
@@ -109,7 +115,13 @@ class PressureSolver:
         for i in range(self.pt.n[None]):
             u = 0
             if self.pt.kind[i] == Kind.FLUID or ti.static(not self.extrapolated):
-                if self.pt.rho[i] >= self.ratio * self.pt.rho_ref[i]:
+                if ti.static(self.divergence):
+                    if self.pt.kind[i] == Kind.FLUID:
+                        if self.position_divergence(pairs, i) >= self.div_threshold:
+                            u = 1
+                    elif self.pt.rho[i] >= self.ratio * self.pt.rho_ref[i]:
+                        u = 1
+                elif self.pt.rho[i] >= self.ratio * self.pt.rho_ref[i]:
                     u = 1
             elif self.pt.rho_fluid[i] > 0.0 and self.pt.rho_fluid[i] >= self.wet_ratio * self.pt.rho_open[i]:
                 u = 1
@@ -140,6 +152,26 @@ class PressureSolver:
                         self.pt.p[i] = 0.0
                         n_unknown -= 1
         return n_unknown
+
+    @ti.func
+    def position_divergence(self, pairs: ti.template(), i):
+        """div r_i = sum_j V_j (x_j - x_i).grad_i W_ij = -sum_j V_j r_ij dW/dr, V_j = m / rho0."""
+        div = 0.0
+        for k in range(pairs.start[i], pairs.start[i + 1]):
+            r = (self.pt.x[i] - self.pt.x[pairs.j[k]]).norm()
+            if r > EPS_R:
+                div -= self.volume * r * dwdr_cubic(r, self.h_inv, self.a_d)
+        return div
+
+    @ti.kernel
+    def _divergence_of(self, pairs: ti.template(), out: ti.template()):
+        for i in range(self.pt.n[None]):
+            out[i] = self.position_divergence(pairs, i)
+
+    def position_divergences(self, pairs):
+        """div r of every particle (numpy, storage order): a diagnostic of the "divergence" detector."""
+        self._divergence_of(pairs, self.ad)
+        return self.ad.to_numpy()[: self.pt.n[None]]
 
     @ti.func
     def rho_eff(self, j):

@@ -40,7 +40,12 @@ CHOICES = {
     "source": ("density", "mixed"),
     "position_update": ("trapezoid", "euler"),
     "wall_wet": ("fluid", "contact"),
+    "free_surface": ("density", "divergence"),
 }
+
+# free_surface="divergence": div r below this marks the free surface (Lee et al. 2008: 1.5 in 2D, 2.4 in 3D;
+# div r = dim in the bulk)
+DIVERGENCE_THRESHOLD = {2: 1.5, 3: 2.4}
 
 
 @dataclass(frozen=True)
@@ -297,7 +302,9 @@ class Numerics:
     dt_max: float | None = None         # s, optional hard cap on the time step
     cg_tol: float = 1e-6                # relative residual ||b - A p|| / ||b|| of the pressure solve
     cg_max_iter: int = 2000             # iteration cap; a solve that reaches it raises PressureSolveError
+    free_surface: str = "density"       # free-surface detector: "density" (Eq. 20) or "divergence" (div r, Lee 2008)
     free_surface_ratio: float = 0.99    # Eq. (20): rho* < ratio * rho_ref marks a free-surface (p = 0) particle
+    divergence_threshold: float | None = None  # "divergence": div r below this is free surface (None: 1.5 2D, 2.4 3D)
     eta_factor: float = 0.1             # eta = eta_factor * h in Eqs. (14), (18), (19)
     correction_cond_max: float = 50.0   # L_i falls back to the identity above this condition number of Eq. (17)
     pressure_gradient: str = "hybrid"   # "symmetric" (Eq. 18), "difference" or "hybrid" (see operators.py)
@@ -333,6 +340,10 @@ class Numerics:
         if not (isinstance(self.wall_contact, (int, float)) and 0 <= self.wall_contact < 0.5):
             raise ValueError(f"Numerics.wall_contact={self.wall_contact!r} must be in [0, 0.5) (a fraction of dx; "
                              f"0 turns the no-penetration constraint off, 0.5 would hold water resting on a wall)")
+        if self.divergence_threshold is not None and not (
+                isinstance(self.divergence_threshold, (int, float)) and 0 < self.divergence_threshold < 3):
+            raise ValueError(f"Numerics.divergence_threshold={self.divergence_threshold!r} must be in (0, 3) (div r "
+                             f"is 2 in the bulk in 2D, 3 in 3D; Lee et al. 2008 use 1.5 and 2.4), or None for those")
         for name in ("density_relaxation", "wall_wet_ratio", "shifting", "artificial_viscosity"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v >= 0):
@@ -475,6 +486,13 @@ class Scene:
     def still_water_depth(self) -> float:
         """Depth of the still water (m): the top of the highest fluid block above the bed."""
         return max(b.hi[-1] for b in self.fluid) - self.tank.lo[-1]
+
+    @property
+    def divergence_threshold(self) -> float:
+        """The div r below which free_surface="divergence" marks the free surface: Numerics' value, or Lee et
+        al. 2008's for the scene's dimension."""
+        t = self.numerics.divergence_threshold
+        return DIVERGENCE_THRESHOLD[self.dim] if t is None else float(t)
 
     @property
     def nu_artificial(self) -> float:

@@ -112,7 +112,8 @@ class Simulation:
                                   wall_rows=num.wall_rows, rho0=scene.material.rho0, gravity=self.gravity,
                                   hydrostatic_consistency=num.hydrostatic_consistency,
                                   wall_wet_ratio=num.wall_wet_ratio,
-                                  wall_wet=num.wall_wet, dx=scene.dx)
+                                  wall_wet=num.wall_wet, dx=scene.dx, free_surface=num.free_surface,
+                                  divergence_threshold=scene.divergence_threshold)
         self.integ = Integrator(pt, self.gravity, num.position_update)
         self.probes = ProbeSampler(pt, self.grid, scene.probes, h=self.h, gravity=self.gravity, mass=data.mass)
         self.forces = ForceSampler(pt, scene, data, h=self.h, mass=data.mass, rho0=scene.material.rho0)
