@@ -190,9 +190,13 @@ class PairList:
         total = self.scan(self.count, self.start, n)
         if total > self.pair_capacity:
             need = math.ceil(total / max(n, 1))
+            counts = self.count.to_numpy()[:n]
+            i = int(np.argmax(counts))  # the most crowded particle: where the overflow is
             raise PairCapacityError(f"the {self.name} list needs {total:,} pairs but {self.pair_capacity:,} were "
                                     f"preallocated; raise Numerics.max_neighbours to at least {need + 8}",
-                                    step=step, time=time, pairs=total)
+                                    step=step, time=time, pairs=total, particle=int(self.pt.pid[i]),
+                                    neighbours=int(counts[i]),
+                                    position=tuple(round(float(c), 6) for c in self.pt.x[i].to_numpy()))
         self.n_pairs = total
 
     def build_from_cells(self, grid: CellGrid, radius: float, step: int = 0, time: float = 0.0):

@@ -207,11 +207,37 @@ def _snapshot_count(g) -> int:
 
 def read_run(path) -> Run:
     """Read a run file (also one still being written, through SWMR). Raises ValueError for a file that is not
-    a taisph run file."""
+    a taisph run file, or one that is damaged (truncated, a group missing, a scene that does not parse)."""
+    with _damage(path):
+        return _read_run(path)
+
+
+class _damage:
+    """Turn what a damaged file raises while it is read (HDF5's OSError or RuntimeError, a missing group's
+    KeyError) into a ValueError that names the file and says what to do."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, err, tb):
+        if kind is not None and issubclass(kind, (OSError, KeyError, TypeError, RuntimeError)) and not isinstance(err, ValueError):
+            raise ValueError(f"{self.path} is a damaged taisph run file ({kind.__name__}: {err}): it was truncated "
+                             f"or altered after writing; a run killed while writing stays readable, so copy it "
+                             f"again or rerun") from err
+        return False
+
+
+def _read_run(path) -> Run:
     f = _open(path)
     with f:
         attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
-        scene = Scene.from_json(attrs["scene"])
+        try:
+            scene = Scene.from_json(attrs["scene"])
+        except ValueError as e:
+            raise ValueError(f"{path}: its scene does not parse ({e})") from e
         steps = _series(f["steps"])
         probes = _series(f["probes"])
         gauges = _series(f["gauges"]) if "gauges" in f else {}
@@ -231,6 +257,11 @@ def read_run(path) -> Run:
 def read_snapshot(path, index: int | None = None, *, time: float | None = None) -> dict:
     """One particle snapshot: t, step, u_max and x, v, p, rho, kind (generation order). `index` counts from 0
     (negative from the end; default the last); `time` picks the snapshot nearest that time."""
+    with _damage(path):
+        return _read_snapshot(path, index, time)
+
+
+def _read_snapshot(path, index, time) -> dict:
     f = _open(path)
     with f:
         if "snapshots" not in f or _snapshot_count(f["snapshots"]) == 0:

@@ -35,6 +35,13 @@ class SolveInfo:
     residual: float       # final relative residual ||b - A p|| / ||b||
     unknowns: int
     symmetric_fallbacks: int
+    reason: str = "converged"  # or "iteration cap", "stagnation" (no progress), "breakdown" (d.Ad <= 0 or NaN)
+
+
+# CG stops as stagnated when its best residual has not fallen by STAGNATION_FACTOR within STAGNATION_WINDOW
+# iterations: such a solve would run to the iteration cap without converging (a singular or inconsistent system).
+STAGNATION_WINDOW = 500
+STAGNATION_FACTOR = 0.9
 
 
 @ti.data_oriented
@@ -357,14 +364,44 @@ class PressureSolver:
             return SolveInfo(True, 0, 0.0, n_unknown, fb)
         rnorm = math.sqrt(max(self.rr0[None], 0.0))
         it = 0
+        reason = "iteration cap"
+        window_best, window_start, best = rnorm, 0, rnorm
         while rnorm > self.tol * bnorm and it < self.max_iter:
             dad = self._matvec_dot(pairs)
             if not dad > 0.0:  # breakdown: A not positive definite along d (or NaN)
+                reason = "breakdown"
                 break
             rz_new = self._update(rz / dad)
             rnorm = math.sqrt(max(self.dot2[None], 0.0))
             self._direction(rz_new / rz if rz != 0 else 0.0)
             rz = rz_new
             it += 1
+            if not math.isfinite(rnorm):
+                reason = "breakdown"
+                break
+            best = min(best, rnorm)
+            if best < STAGNATION_FACTOR * window_best:
+                window_best, window_start = best, it
+            elif it - window_start >= STAGNATION_WINDOW:
+                reason = "stagnation"
+                break
         rel = rnorm / bnorm
-        return SolveInfo(bool(rel <= self.tol), it, float(rel), n_unknown, fb)
+        converged = bool(rel <= self.tol)
+        return SolveInfo(converged, it, float(rel), n_unknown, fb, "converged" if converged else reason)
+
+    @ti.kernel
+    def _worst(self) -> ti.i32:
+        big = 0.0
+        for i in range(self.pt.n[None]):
+            if self.pt.unknown[i]:
+                ti.atomic_max(big, ti.abs(self.r[i]))
+        worst = -1
+        for i in range(self.pt.n[None]):
+            if self.pt.unknown[i] and ti.abs(self.r[i]) >= big:
+                ti.atomic_max(worst, i)
+        return worst
+
+    def worst_row(self) -> int:
+        """Storage index of the unknown with the largest residual |r_i| after a solve (-1 if none): where a
+        failed solve went wrong."""
+        return int(self._worst())

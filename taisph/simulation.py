@@ -180,9 +180,14 @@ class Simulation:
         ti.sync()
         c5 = _time.perf_counter()
         if not info.converged:
-            raise PressureSolveError("the pressure solve did not converge", step=k, time=t + dt,
+            where = {}
+            worst = ppe.worst_row()
+            if worst >= 0:
+                where = dict(particle=int(self.particles.pid[worst]),
+                             position=tuple(round(float(c), 6) for c in self.particles.x[worst].to_numpy()))
+            raise PressureSolveError(f"the pressure solve did not converge ({info.reason})", step=k, time=t + dt,
                                      iterations=info.iterations, residual=f"{info.residual:.3e}",
-                                     tolerance=self.scene.numerics.cg_tol, unknowns=info.unknowns)
+                                     tolerance=self.scene.numerics.cg_tol, unknowns=info.unknowns, **where)
         p_probe = self.probes.sample()
         p_sensor, force = self.forces.sample(self.pairs)
         self.samples["probes"] = np.concatenate([p_probe, p_sensor])

@@ -7,7 +7,9 @@ import numpy as np
 import pytest
 
 import taisph
-from taisph.errors import NonFiniteError, PressureSolveError
+from taisph import FluidBlock, Scene, SolidBox, Tank, pressure
+from taisph.errors import NonFiniteError, PairCapacityError, ParticleEscapeError, PressureSolveError
+from taisph.kinds import Kind
 from taisph.simulation import Simulation
 from util import cli, small_tank
 
@@ -65,6 +67,102 @@ def test_nan_velocity_stops_with_the_particle_named(tmp_path):
     assert taisph.read_run(tmp_path / "nan.h5").attrs["status"] == "error"
 
 
+
+
+def _fault_at(sim, step, fault):
+    """Make `fault(sim)` happen just before step `step` of a run."""
+    plain = sim.step
+
+    def step_with_fault(dt=None):
+        if sim.step_count + 1 == step:
+            fault(sim)
+        return plain(dt)
+    sim.step = step_with_fault
+
+
+def _move(sim, index, to):
+    x = sim.particles.x.to_numpy()
+    x[index] = to
+    sim.particles.x.from_numpy(x)
+
+
+def _first_fluid(sim, count=1):
+    return np.flatnonzero(sim.particles.kind.to_numpy()[: sim.n] == Kind.FLUID)[:count]
+
+
+@pytest.mark.parametrize("fault,error,where", [
+    # a fluid particle thrown 100 m away: the grid has no cell for it
+    (lambda sim: _move(sim, _first_fluid(sim), (100.0, 0.4)), ParticleEscapeError, "position"),
+    # all the water squeezed onto one point: the neighbour list needs far more pairs than were preallocated
+    (lambda sim: _move(sim, _first_fluid(sim, 10**6), (0.4, 0.4)), PairCapacityError, "neighbours"),
+])
+def test_a_run_that_goes_wrong_mid_run_keeps_its_checkpoints_and_resumes(tmp_path, fault, error, where):
+    """A fault at step 30 stops the run with the named error (step and time in the message, where in its
+    fields); the run file is marked with the error, holds the state it stopped in and every checkpoint before
+    it, and a run resumed from the last checkpoint goes on."""
+    path = tmp_path / "fault.h5"
+    sim = Simulation(small_tank(t_end=1.0))
+    _fault_at(sim, 30, fault)
+    with pytest.raises(error) as e:
+        sim.run(out=path, snapshot_every=0.05)
+    assert e.value.step == 30 and "at step 30, t = " in str(e.value)
+    assert where in e.value.where
+    run = taisph.read_run(path)
+    assert run.attrs["status"] == "error" and error.__name__ in run.attrs["error"]
+    assert "x" in run.final and len(run.steps["step"]) == 29
+    assert len(run.snapshot_t) >= 2 and run.snapshot_step[-1] <= 29
+    back = Simulation.resume(path)
+    assert back.step_count == run.snapshot_step[-1]
+    back.run(t_end=back.t + 0.05, out=path, resume=True)
+    assert taisph.read_run(path).attrs["status"] == "complete"
+
+
+def test_a_solve_that_stops_making_progress_stops_before_the_cap(tmp_path, monkeypatch):
+    """The stagnation rule: a solve whose best residual has not fallen by 10 % within STAGNATION_WINDOW
+    iterations stops as stagnated, before the iteration cap, and the error names the unknown with the largest
+    residual. (With a window of 5 iterations and an unreachable tolerance the small tank shows it at once.)"""
+    monkeypatch.setattr(pressure, "STAGNATION_WINDOW", 5)
+    sim = Simulation(small_tank(cg_tol=1e-14, t_end=1.0))
+    with pytest.raises(PressureSolveError, match=r"did not converge \(stagnation\) at step \d+") as e:
+        sim.run(out=tmp_path / "stag.h5")
+    assert e.value.where["iterations"] < sim.scene.numerics.cg_max_iter
+    assert "particle" in e.value.where and len(e.value.where["position"]) == 2
+    assert taisph.read_run(tmp_path / "stag.h5").attrs["status"] == "error"
+
+
+def test_a_singular_pressure_system_is_named_not_iterated_to_the_cap():
+    """Water sealed under a lid has no free surface, so no Dirichlet particle: the PPE is singular and its
+    source inconsistent. CG breaks down or stagnates long before its 2000-iteration cap, and says so."""
+    sc = Scene(name="lid", dim=2, dx=0.1, tank=Tank((0, 0), (0.8, 1.2)), fluid=(FluidBlock((0, 0), (0.8, 0.8)),),
+               solids=(SolidBox((0, 0.8), (0.8, 1.2)),), t_end=0.5)
+    with pytest.raises(PressureSolveError, match=r"did not converge \((breakdown|stagnation)\) at step 1") as e:
+        Simulation(sc).run()
+    assert e.value.where["iterations"] <= pressure.STAGNATION_WINDOW + 100
+    assert "particle" in e.value.where
+
+
+def test_a_damaged_run_file_is_a_clear_error(tmp_path):
+    path = tmp_path / "run.h5"
+    Simulation(small_tank(t_end=0.2)).run(out=path, snapshot_every=0.05)
+    data = path.read_bytes()
+    cut = tmp_path / "cut.h5"
+    cut.write_bytes(data[: len(data) // 2])  # a copy that stopped half way
+    with pytest.raises(ValueError, match="cut.h5 is (not a readable HDF5|a damaged taisph) run file"):
+        taisph.read_run(cut)
+    gone = tmp_path / "gone.h5"
+    gone.write_bytes(data)
+    with h5py.File(gone, "a") as f:
+        del f["steps"]
+    with pytest.raises(ValueError, match="gone.h5 is a damaged taisph run file .*steps"):
+        taisph.read_run(gone)
+    bad = tmp_path / "bad.h5"
+    bad.write_bytes(data)
+    with h5py.File(bad, "a") as f:
+        f.attrs["scene"] = "{not json"
+    with pytest.raises(ValueError, match="bad.h5: its scene does not parse"):
+        taisph.read_run(bad)
+    with pytest.raises(ValueError, match="gone.h5 is a damaged"):
+        Simulation.resume(gone)
 
 
 def test_cli_lists_scenes_and_runs_one(tmp_path):
