@@ -293,6 +293,11 @@ class Fluid:
             raise ValueError(f"Fluid.g={self.g} must be zero or positive (m/s^2, acting downwards)")
 
 
+def _whole(v) -> bool:
+    """v is an integer value (an int, or a float without a fractional part), not NaN or infinite."""
+    return isinstance(v, (int, float)) and math.isfinite(v) and int(v) == v
+
+
 @dataclass(frozen=True)
 class Numerics:
     variant: str = "corrected"          # one of VARIANTS
@@ -346,21 +351,21 @@ class Numerics:
                              f"is 2 in the bulk in 2D, 3 in 3D; Lee et al. 2008 use 1.5 and 2.4), or None for those")
         for name in ("density_relaxation", "wall_wet_ratio", "shifting", "artificial_viscosity"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and v >= 0):
-                raise ValueError(f"Numerics.{name}={v!r} must be a number >= 0")
+            if not (isinstance(v, (int, float)) and 0 <= v < math.inf):
+                raise ValueError(f"Numerics.{name}={v!r} must be a finite number >= 0")
         checks = [("h_factor", 1.0, 2.5), ("courant", 1e-4, 1.0), ("force_factor", 1e-4, 1.0), ("cg_tol", 1e-14, 0.5),
                   ("free_surface_ratio", 0.5, 1.0), ("eta_factor", 1e-4, 1.0), ("skin_factor", 0.0, 2.0)]
         for name, lo, hi in checks:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and lo <= v <= hi):
                 raise ValueError(f"Numerics.{name}={v!r} is outside its sensible range [{lo:g}, {hi:g}]")
-        if self.dt_max is not None and not self.dt_max > 0:
-            raise ValueError(f"Numerics.dt_max={self.dt_max} must be positive (s) or None")
-        if int(self.cg_max_iter) != self.cg_max_iter or self.cg_max_iter < 1:
+        if self.dt_max is not None and not (isinstance(self.dt_max, (int, float)) and 0 < self.dt_max < math.inf):
+            raise ValueError(f"Numerics.dt_max={self.dt_max} must be a finite positive time step (s) or None")
+        if not _whole(self.cg_max_iter) or self.cg_max_iter < 1:
             raise ValueError(f"Numerics.cg_max_iter={self.cg_max_iter} must be a positive integer")
         if not self.correction_cond_max > 1:
             raise ValueError(f"Numerics.correction_cond_max={self.correction_cond_max} must be above 1")
-        if int(self.max_particles) != self.max_particles or self.max_particles < 1:
+        if not _whole(self.max_particles) or self.max_particles < 1:
             raise ValueError(f"Numerics.max_particles={self.max_particles} must be a positive integer")
         if self.max_neighbours is not None and not (8 <= self.max_neighbours <= 1000):
             raise ValueError(f"Numerics.max_neighbours={self.max_neighbours} must be in [8, 1000] or None")

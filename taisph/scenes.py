@@ -9,6 +9,15 @@ from .scene import (DampingZone, FluidBlock, Fluid, ForceGauge, Numerics, Pressu
                     SolidBox, SurgeFront, Tank, WaveGauge, WaveMaker)
 
 
+def _finite(**values):
+    """Refuse a size, time or wave parameter that is not a finite number, naming it (None means "default")."""
+    for name, v in values.items():
+        if v is None:
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ValueError(f"{name}={v!r} must be a finite number (SI units: m, s)")
+
+
 def _numerics(numerics, variant, overrides, **scene_defaults):
     """The scene's Numerics: `numerics` as given, or else Numerics() with the scene's own defaults; then the
     variant and the caller's keyword overrides."""
@@ -27,6 +36,7 @@ def hydrostatic(dim: int = 2, dx: float = 0.04, depth: float = 0.8, length: floa
     bed. Gauge `surface` reads the free-surface elevation above the middle of the tank (exact: `depth`). Force
     `bed_force` is the force on the bed's wall layers (exact: the water's weight, rho0 g depth length [width]).
     """
+    _finite(dx=dx, depth=depth, length=length, width=width, freeboard=freeboard, t_end=t_end)
     numerics = _numerics(numerics, variant, numerics_overrides)
     horizontal = (length,) if dim == 2 else (length, width)
     if dim not in (2, 3):
@@ -59,6 +69,7 @@ def dam_break(dim: int = 2, a: float = 0.146, dx: float | None = None, width: fl
     """
     if dim not in (2, 3):
         raise ValueError(f"dim={dim!r} must be 2 or 3")
+    _finite(a=a, dx=dx, width=width, t_end=t_end)
     if not a > 0:
         raise ValueError(f"a={a!r} must be a positive column width (m)")
     dx = a / 20 if dx is None else dx
@@ -115,6 +126,9 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
         raise ValueError(f"dim={dim!r} must be 2 or 3")
     if absorber not in ("damping", "slope"):
         raise ValueError(f"absorber={absorber!r} is not known: choose 'damping' or 'slope'")
+    _finite(H=H, T=T, depth=depth, dx=dx, working_length=working_length, damping_length=damping_length,
+            sigma_max=sigma_max, slope=slope, width=width, freeboard=freeboard, ramp_periods=ramp_periods,
+            t_end=t_end, **{f"gauges[{k}]": g for k, g in enumerate(gauges)})
     if not (isinstance(dx, (int, float)) and 0 < dx <= depth / 8):
         raise ValueError(f"dx={dx!r} must resolve the depth {depth} m with at least 8 particles: use dx <= "
                          f"{depth / 8:g}")
@@ -228,6 +242,9 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
 
     if not isinstance(dim, int) or dim not in (2, 3):
         raise ValueError(f"dim={dim!r} must be 2 or 3")
+    _finite(H=H, T=T, depth=depth, dx=dx, clearance=clearance, plate_x=plate_x, plate_length=plate_length,
+            plate_width=plate_width, thickness=thickness, width=width, working_length=working_length,
+            ramp_periods=ramp_periods, t_end=t_end)
     clearance = 0.3 * H if clearance is None else clearance
     if not (isinstance(clearance, (int, float)) and clearance > 0):
         raise ValueError(f"clearance={clearance!r} puts the plate's underside at or below still water: this scene "
