@@ -325,6 +325,8 @@ class Numerics:
     source: str = "density"             # PPE source: "density" (Eq. 11) or "mixed" (div u*/dt + relaxed Eq. 11)
     density_relaxation: float = 1.5     # gain beta of the density source (1 = Eq. 11; see pressure.assemble)
     skin_factor: float = 0.4            # neighbour-list skin, in units of h
+    headroom: float = 0.5               # the grid reaches this * the tank's height above its open top (spray
+    #                                     above it stops the run with ParticleEscapeError)
     max_particles: int = 20_000_000     # capacity guard, checked before any allocation
     max_neighbours: int | None = None   # mean pair-list entries per particle to preallocate (None: from dx, h)
 
@@ -349,7 +351,7 @@ class Numerics:
                 isinstance(self.divergence_threshold, (int, float)) and 0 < self.divergence_threshold < 3):
             raise ValueError(f"Numerics.divergence_threshold={self.divergence_threshold!r} must be in (0, 3) (div r "
                              f"is 2 in the bulk in 2D, 3 in 3D; Lee et al. 2008 use 1.5 and 2.4), or None for those")
-        for name in ("density_relaxation", "wall_wet_ratio", "shifting", "artificial_viscosity"):
+        for name in ("density_relaxation", "wall_wet_ratio", "shifting", "artificial_viscosity", "headroom"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and 0 <= v < math.inf):
                 raise ValueError(f"Numerics.{name}={v!r} must be a finite number >= 0")

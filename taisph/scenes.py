@@ -35,9 +35,13 @@ def hydrostatic(dim: int = 2, dx: float = 0.04, depth: float = 0.8, length: floa
     is p(z) = rho0 g (depth - z). Sensor `bed_sensor` is the paper's estimate (Eqs. 21-22) at the middle of the
     bed. Gauge `surface` reads the free-surface elevation above the middle of the tank (exact: `depth`). Force
     `bed_force` is the force on the bed's wall layers (exact: the water's weight, rho0 g depth length [width]).
+
+    The artificial viscosity defaults to 0.01 (Scene.nu_artificial), as in the wave scenes: without it a surface
+    mode grows at about 0.7/s from 8 s and the 2D tank at dx = 0.02 m blows up at 16.8 s; with it the kinetic
+    energy decays to 1e-14 M g d by 30 s (docs/stability.md, the stability suite).
     """
     _finite(dx=dx, depth=depth, length=length, width=width, freeboard=freeboard, t_end=t_end)
-    numerics = _numerics(numerics, variant, numerics_overrides)
+    numerics = _numerics(numerics, variant, numerics_overrides, artificial_viscosity=0.01)
     horizontal = (length,) if dim == 2 else (length, width)
     if dim not in (2, 3):
         raise ValueError(f"dim={dim!r} must be 2 or 3")

@@ -97,7 +97,7 @@ class Simulation:
         layers = scene.wall_layers
         lo = np.asarray(scene.tank.lo) - (layers + 1) * dx
         hi = np.asarray(scene.tank.hi) + (layers + 1) * dx
-        hi[-1] = scene.tank.hi[-1] + 0.5 * scene.tank.size[-1]  # headroom above the open top
+        hi[-1] = scene.tank.hi[-1] + num.headroom * scene.tank.size[-1]  # headroom above the open top
         self.grid = CellGrid(pt, lo, hi, self.r_list)
         self.candidates = PairList(pt, self.n * per_cand, self.grid.scan, "candidate")
         self.pairs = PairList(pt, self.n * per_pair, self.grid.scan, "pair")

@@ -1,0 +1,306 @@
+"""Measures of a particle state's health, from a snapshot (numpy, no Taichi): lattice disorder, clumps, spurious
+kinetic energy, the water's volume, and a geometric free-surface reference to score free-surface detectors.
+
+They work on any snapshot of a run file (`read_snapshot`) or on `Simulation.state_by_pid()`, so a stability
+study can be re-analysed without re-running it. Used by `demos/stability.py` and `tests/test_stability.py`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .kinds import Kind
+
+
+def _cell_table(x: np.ndarray, cell: float) -> dict:
+    """Points binned into cubic cells of side `cell`: {integer cell: indices of its points}."""
+    c = np.floor(x / cell).astype(np.int64)
+    order = np.lexsort(c.T[::-1])
+    cs = c[order]
+    change = np.ones(len(cs), bool)
+    change[1:] = np.any(cs[1:] != cs[:-1], axis=1)
+    starts = np.flatnonzero(change)
+    ends = np.append(starts[1:], len(cs))
+    return {tuple(cs[s]): order[s:e] for s, e in zip(starts, ends)}
+
+
+def nearest_distances(x: np.ndarray, targets: np.ndarray, radius: float, *, exclude_self: bool = True) -> np.ndarray:
+    """Distance from each point `targets` to its nearest point among `x` (inf beyond `radius`). With
+    `exclude_self`, a point of `x` at the target's own coordinates does not count (targets drawn from `x`)."""
+    x, targets = np.asarray(x, float), np.asarray(targets, float)
+    dim = x.shape[1]
+    table = _cell_table(x, radius)
+    best = np.full(len(targets), np.inf)
+    offsets = np.stack(np.meshgrid(*[[-1, 0, 1]] * dim, indexing="ij"), -1).reshape(-1, dim)
+    # group targets by cell so each neighbour cell's points are compared with a block of targets at once
+    ttable = _cell_table(targets, radius)
+    for key, tidx in ttable.items():
+        near = [table.get(tuple(np.add(key, o))) for o in offsets]
+        near = [n for n in near if n is not None]
+        if not near:
+            continue
+        pts = x[np.concatenate(near)]
+        d2 = ((targets[tidx, None, :] - pts[None, :, :]) ** 2).sum(-1)
+        if exclude_self:
+            d2[d2 <= 1e-24] = np.inf  # the point itself
+        best[tidx] = np.sqrt(d2.min(1))
+    best[best > radius] = np.inf
+    return best
+
+
+@dataclass(frozen=True)
+class Disorder:
+    """Nearest-neighbour distances of the fluid, in units of dx: their mean and spread (standard deviation over
+    the mean; 0 on the initial lattice), the smallest, and the share of fluid particles closer than dx/2 to
+    another particle (clumps, docs/stability.md item 9)."""
+
+    mean: float
+    spread: float
+    smallest: float
+    clumped: float
+
+    def as_dict(self) -> dict:
+        return dict(nn_mean=self.mean, nn_spread=self.spread, nn_min=self.smallest, clumped=self.clumped)
+
+
+def disorder(state: dict, dx: float) -> Disorder:
+    """Lattice disorder of the fluid in `state` (x, kind): nearest distances to any particle, fluid or wall."""
+    x, kind = np.asarray(state["x"], float), np.asarray(state["kind"])
+    fluid = x[kind == Kind.FLUID]
+    d = nearest_distances(x, fluid, 1.5 * dx) / dx
+    finite = d[np.isfinite(d)]  # a lone spray particle has no neighbour within 1.5 dx
+    if finite.size == 0:
+        return Disorder(np.nan, np.nan, np.nan, 0.0)
+    return Disorder(float(finite.mean()), float(finite.std() / finite.mean()), float(finite.min()),
+                    float(np.mean(d < 0.5)))
+
+
+def kinetic_energy(state: dict, mass: float) -> float:
+    """Kinetic energy of the fluid, J (per metre of width in 2D)."""
+    v = np.asarray(state["v"], float)[np.asarray(state["kind"]) == Kind.FLUID]
+    return float(0.5 * mass * (v * v).sum())
+
+
+def fluid_volume(state: dict, mass: float) -> float:
+    """The water's volume sum(m / rho_i) over the fluid, m^3 (m^2 in 2D). The summation density is truncated at
+    the free surface, so the value sits above the true volume by a fixed surface term; its drift over a run is
+    what measures compression or expansion."""
+    kind = np.asarray(state["kind"])
+    rho = np.asarray(state["rho"], float)[kind == Kind.FLUID]
+    if not (rho > 0).all():  # the snapshot written before the first step holds no density yet
+        return math.nan
+    return float((mass / rho).sum())
+
+
+def geometric_surface(state: dict, dx: float, *, void: float = 1.0, reach: float = 1.5,
+                      resolution: float = 0.25) -> np.ndarray:
+    """A reference free surface from geometry alone: a fluid particle is at the surface when empty space (a
+    point farther than `void` dx from every particle, fluid or wall) lies within `reach` dx of it.
+
+    On a lattice of spacing dx no interior point is farther than dx/sqrt(2) (2D) or dx sqrt(3)/2 (3D) from a
+    particle, so `void` = 1 dx marks only real gaps; `reach` = 1.5 dx takes the surface row and the row below it
+    that still has a truncated kernel is not counted. The space is sampled on a grid of `resolution` dx within
+    the particles' bounding box plus `void + reach`. Returns a boolean per fluid particle (the order of the fluid
+    in `state`)."""
+    x, kind = np.asarray(state["x"], float), np.asarray(state["kind"])
+    dim = x.shape[1]
+    fluid = x[kind == Kind.FLUID]
+    step = resolution * dx
+    pad = (void + reach + 1.0) * dx
+    lo, hi = fluid.min(0) - pad, fluid.max(0) + pad
+    axes = [np.arange(lo[a], hi[a] + step, step) for a in range(dim)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, dim)
+    near = nearest_distances(x, grid, void * dx, exclude_self=False)  # inf where no particle is within `void`
+    empty = grid[~np.isfinite(near)]
+    if len(empty) == 0:
+        return np.zeros(len(fluid), bool)
+    d = nearest_distances(empty, fluid, reach * dx)
+    return np.isfinite(d)
+
+
+@dataclass(frozen=True)
+class DetectorScore:
+    """A free-surface detector against the geometric reference: interior particles it set to p = 0 ("false
+    surface", holes in the pressure field) and surface particles it solved as interior ("missed"), as shares
+    of the fluid."""
+
+    false_surface: float
+    missed: float
+    flagged: float
+    reference: float
+
+    def as_dict(self) -> dict:
+        return dict(false_surface=self.false_surface, missed=self.missed, flagged=self.flagged,
+                    reference=self.reference)
+
+
+def score_detector(flagged: np.ndarray, reference: np.ndarray) -> DetectorScore:
+    """Compare per-fluid-particle free-surface flags with the geometric reference (both boolean)."""
+    flagged, reference = np.asarray(flagged, bool), np.asarray(reference, bool)
+    if flagged.shape != reference.shape:
+        raise ValueError(f"flags for {flagged.shape} particles against a reference for {reference.shape}")
+    n = max(len(flagged), 1)
+    return DetectorScore(float(np.sum(flagged & ~reference) / n), float(np.sum(~flagged & reference) / n),
+                         float(flagged.mean()) if len(flagged) else 0.0,
+                         float(reference.mean()) if len(reference) else 0.0)
+
+
+# -- studies: runs that find where a method fails (demos/stability.py, tests/test_stability.py) ------------------
+def _run_recorded(scene, path, *, snapshot_every: float | None = None, snapshot_times=()):
+    """Run `scene` to its end with a run file at `path`; a SimulationError ends the run early and is recorded,
+    not raised. Returns (Run, the error's one-line description or '', wall seconds, steps)."""
+    import time as _time
+
+    from .errors import SimulationError
+    from .io import read_run
+    from .simulation import Simulation
+
+    sim = Simulation(scene)
+    t0 = _time.perf_counter()
+    error = ""
+    try:
+        sim.run(out=path, snapshot_every=snapshot_every, snapshot_times=snapshot_times)
+    except SimulationError as e:
+        error = f"{type(e).__name__} at t = {e.time:.4g} s"
+    wall = _time.perf_counter() - t0
+    return read_run(path), error, wall, sim
+
+
+def state_history(run, mass: float, dx: float) -> list[dict]:
+    """Disorder, kinetic energy and volume of every snapshot of `run`."""
+    rows = []
+    for k in range(len(run.snapshot_t)):
+        s = run.snapshot(k)
+        row = dict(t=float(s["t"]), kinetic=kinetic_energy(s, mass), volume=fluid_volume(s, mass))
+        row.update(disorder(s, dx).as_dict())
+        rows.append(row)
+    return rows
+
+
+def still_water(out, *, dim: int = 2, dx: float = 0.02, t_end: float = 30.0, variant: str = "corrected",
+                snapshot_every: float = 1.0, tag: str = "", **numerics) -> dict:
+    """Still water (scenes.hydrostatic, 0.8 m deep) for `t_end` s: the largest speed over the run, the disorder,
+    spurious kinetic energy (relative to the water's potential energy scale m g d) and the volume drift per
+    snapshot, and the bed probe's error. Writes `out`/still_{dim}d_{variant}.h5."""
+    from pathlib import Path
+
+    from . import scenes
+
+    kw = dict(length=0.16, width=0.16) if dim == 3 else {}
+    sc = scenes.hydrostatic(dim=dim, dx=dx, t_end=t_end, variant=variant, **kw, **numerics)
+    path = Path(out) / f"still_{dim}d_{variant}{tag}.h5"
+    run, error, wall, sim = _run_recorded(sc, path, snapshot_every=snapshot_every)
+    d, g, rho = sc.still_water_depth, sc.material.g, sc.material.rho0
+    hist = state_history(run, sim.data.mass, dx)
+    scale = sim.data.n_fluid * sim.data.mass * g * d  # J: potential-energy scale of the water column
+    v0 = next((r["volume"] for r in hist if math.isfinite(r["volume"])), math.nan)
+    for row in hist:
+        row["kinetic_rel"] = row["kinetic"] / scale
+        row["volume_drift"] = row["volume"] / v0 - 1
+    speed = run.steps["max_speed"]
+    bed = run.probes["bed"]
+    late = run.t >= 0.5
+    return dict(case="still water", dim=dim, dx=dx, variant=variant, t_end=t_end, error=error,
+                t_reached=float(run.t[-1]) if len(run.t) else 0.0, steps=int(len(run.t)), wall_s=wall,
+                max_speed_rel=float(speed.max() / math.sqrt(g * d)) if len(speed) else math.nan,
+                bed_error=float(np.abs(bed[late] / (rho * g * d) - 1).max()) if late.any() else math.nan,
+                history=hist, path=str(path))
+
+
+def dam_break_case(out, *, n: int = 40, T_end: float = 5.0, variant: str = "corrected", tag: str = "",
+                   snapshot_dT: float | None = 0.25, **numerics) -> dict:
+    """The 2D dam break (a = 0.146 m, a/dx = n) through the far-wall impact (T ~ 3) and its splash to T_end
+    (T = t sqrt(2g/a)): outcome, wall time per step, the largest speed (relative to sqrt(2 g a)), the largest
+    effective Courant number max(u dt / h), the far-wall probe's peak, and the disorder and clumps of every
+    snapshot (every `snapshot_dT` in T)."""
+    from pathlib import Path
+
+    from . import scenes
+
+    a, g = 0.146, 9.81
+    ts = math.sqrt(2 * g / a)
+    sc = scenes.dam_break(dim=2, a=a, dx=a / n, t_end=T_end / ts, variant=variant, **numerics)
+    path = Path(out) / f"dam_{n}_{variant}{tag}.h5"
+    every = None if snapshot_dT is None else snapshot_dT / ts
+    run, error, wall, sim = _run_recorded(sc, path, snapshot_every=every)
+    st = run.steps
+    speed = st["max_speed"]
+    cfl = speed * st["dt"] / sc.h
+    hist = state_history(run, sim.data.mass, sc.dx) if every is not None else []
+    steps = int(len(st["dt"]))
+    return dict(case="dam break", n=n, variant=variant, tag=tag, T_end=T_end, error=error,
+                T_reached=float(run.t[-1] * ts) if steps else 0.0, steps=steps, wall_s=wall,
+                ms_per_step=1e3 * float(np.median(st["wall_step"])) if steps else math.nan,
+                max_speed_rel=float(speed.max() / math.sqrt(2 * g * a)) if steps else math.nan,
+                max_cfl=float(cfl.max()) if steps else math.nan,
+                wall_peak=float(run.probes["wall"].max()) if steps else math.nan,
+                clumped_max=max((r["clumped"] for r in hist), default=math.nan),
+                nn_spread_end=hist[-1]["nn_spread"] if hist else math.nan,
+                history=hist, path=str(path), scene=sc)
+
+
+def courant_sweep(out, *, n: int = 20, T_end: float = 5.0, variant: str = "corrected",
+                  scales=(0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0)) -> list[dict]:
+    """The dam break with the time step scaled by each of `scales`: Numerics.courant and force_factor both
+    times the scale (0.2 and 0.075 by default), so the CFL and force limits move together. Each record holds
+    the effective Courant number max(u dt / h) the run reached and whether it survived to T_end."""
+    from .scene import Numerics
+
+    base = Numerics()
+    rows = []
+    for s in scales:
+        c, f = base.courant * s, base.force_factor * s
+        if c > 1.0:
+            break
+        r = dam_break_case(out, n=n, T_end=T_end, variant=variant, tag=f"_dt{s:g}", courant=c, force_factor=f,
+                           snapshot_dT=0.5)
+        r.update(scale=s, courant=c, force_factor=f)
+        rows.append(r)
+    return rows
+
+
+def detector_scores(run, dx: float) -> list[dict]:
+    """Per snapshot after the first step (before it every p is 0): the run's free-surface flags (fluid with
+    p = 0 exactly: Dirichlet) scored against the geometric reference surface."""
+    rows = []
+    for k in range(len(run.snapshot_t)):
+        if run.snapshot_step[k] == 0:
+            continue
+        s = run.snapshot(k)
+        fluid = np.asarray(s["kind"]) == Kind.FLUID
+        flagged = np.asarray(s["p"])[fluid] == 0.0
+        ref = geometric_surface(s, dx)
+        row = dict(t=float(s["t"]))
+        row.update(score_detector(flagged, ref).as_dict())
+        rows.append(row)
+    return rows
+
+
+def shifting_cost(*, n: int = 40, T: float = 1.0, steps: int = 40) -> dict:
+    """The cost of particle shifting in the 2D dam break (a/dx = n) at T: the median wall time of a step and of
+    the shifting pass within it, over `steps` steps. The shift is timed a second time with a zero coefficient
+    (the same work, no displacement), so the measurement does not change the run."""
+    import time as _time
+
+    import taichi as ti
+
+    from . import scenes
+    from .simulation import Simulation
+
+    a, g = 0.146, 9.81
+    ts = math.sqrt(2 * g / a)
+    sim = Simulation(scenes.dam_break(dim=2, a=a, dx=a / n, t_end=T / ts))
+    sim.run()
+    step_ms, shift_ms = [], []
+    for _ in range(steps):
+        stats = sim.step()
+        ti.sync()
+        c0 = _time.perf_counter()
+        sim.ops.shift(sim.candidates, 0.0, stats["dt"])
+        ti.sync()
+        shift_ms.append(1e3 * (_time.perf_counter() - c0))
+        step_ms.append(1e3 * stats["wall_step"])
+    step, shift = float(np.median(step_ms)), float(np.median(shift_ms))
+    return dict(n=n, T=T, particles=sim.n, step_ms=step, shift_ms=shift, share=shift / step)

@@ -1,0 +1,157 @@
+"""The stability suite (issue 6). Fast: the health measures of taisph.stability against states with known
+answers. Slow: the suite's findings (docs/stability.md, "The stability suite"), each run at the size the report
+quotes; `python demos/stability.py` reruns them all and draws the charts."""
+import math
+
+import numpy as np
+import pytest
+
+from taisph import stability as S
+from taisph.kinds import Kind
+from util import lattice
+
+
+def test_nearest_distances_equal_brute_force():
+    rng = np.random.default_rng(1)
+    for dim in (2, 3):
+        x = rng.uniform(0, 1, (1500, dim))
+        targets = np.concatenate([x[:200], rng.uniform(0, 1, (50, dim))])  # own points and others
+        d = S.nearest_distances(x, targets, 0.1)
+        full = np.linalg.norm(targets[:, None] - x[None], axis=-1)
+        full[full == 0] = np.inf
+        want = full.min(1)
+        want[want > 0.1] = np.inf
+        assert np.array_equal(np.isinf(d), np.isinf(want))
+        assert np.allclose(d[np.isfinite(d)], want[np.isfinite(want)], rtol=0, atol=1e-12)
+
+
+def state(x, kind=None, **fields):
+    kind = np.full(len(x), Kind.FLUID, np.int8) if kind is None else kind
+    return dict(x=x, kind=kind, **fields)
+
+
+def test_a_lattice_has_no_disorder_and_a_squeezed_pair_counts_as_a_clump():
+    dx = 0.02
+    x = lattice(2, 20, dx)
+    d = S.disorder(state(x), dx)
+    assert d.mean == pytest.approx(1.0) and d.spread < 1e-12 and d.clumped == 0.0
+    x[1] = x[0] + (0.3 * dx, 0)  # one particle moved next to its neighbour
+    d = S.disorder(state(x), dx)
+    assert d.clumped == pytest.approx(2 / len(x)) and d.smallest == pytest.approx(0.3)
+    jit = S.disorder(state(lattice(2, 20, dx, jitter=0.2)), dx)
+    assert 0.05 < jit.spread < 0.5
+
+
+def test_kinetic_energy_and_volume():
+    x = lattice(2, 10, 0.1)
+    v = np.zeros_like(x)
+    v[:, 0] = 2.0
+    st = state(x, v=v, rho=np.full(len(x), 1000.0))
+    assert S.kinetic_energy(st, mass=10.0) == pytest.approx(0.5 * 10.0 * 4.0 * 100)
+    assert S.fluid_volume(st, mass=10.0) == pytest.approx(100 * 10.0 / 1000.0)
+    st["rho"][3] = 0.0  # the snapshot before the first step holds no density
+    assert math.isnan(S.fluid_volume(st, mass=10.0))
+
+
+@pytest.mark.parametrize("dim,n", [(2, 24), (3, 10)])
+def test_geometric_surface_of_a_block_is_its_outer_layer(dim, n):
+    """A block of water alone: its outer layer of particles is the surface (corners included), nothing inside.
+    Below a wall (the block's bottom layer sitting on wall particles) the water is not surface."""
+    dx = 0.05
+    x = lattice(dim, n, dx)
+    surf = S.geometric_surface(state(x), dx)
+    outer = np.any((x < dx) | (x > (n - 1) * dx), axis=1)
+    assert np.array_equal(surf, outer)
+    walls = x[x[:, -1] < dx] - np.eye(dim)[-1] * dx * np.arange(1, 4)[:, None, None]  # 3 layers below
+    walls = walls.reshape(-1, dim)
+    xs = np.concatenate([x, walls])
+    kind = np.concatenate([np.full(len(x), Kind.FLUID), np.full(len(walls), Kind.WALL)]).astype(np.int8)
+    surf = S.geometric_surface(state(xs, kind), dx)
+    bottom_inner = (x[:, -1] < dx) & ~np.any((x[:, :-1] < dx) | (x[:, :-1] > (n - 1) * dx), axis=1)
+    assert not surf[bottom_inner].any()
+
+
+def test_detector_score_counts_false_and_missed_surface():
+    flagged = np.array([1, 1, 0, 0, 1, 0], bool)
+    ref = np.array([1, 0, 1, 0, 0, 0], bool)
+    s = S.score_detector(flagged, ref)
+    assert (s.false_surface, s.missed, s.flagged, s.reference) == pytest.approx((2 / 6, 1 / 6, 3 / 6, 2 / 6))
+    with pytest.raises(ValueError, match="flags for"):
+        S.score_detector(flagged[:3], ref)
+
+
+# -- the suite's findings (slow; figures in docs/stability.md, "The stability suite") -------------------------
+@pytest.fixture(scope="module")
+def out(tmp_path_factory):
+    return tmp_path_factory.mktemp("stability")
+
+
+def steady(history):
+    return [r for r in history if r["t"] >= 1.0 and math.isfinite(r["volume"])]  # after the first step's settling
+
+
+@pytest.mark.slow
+def test_still_water_holds_for_30_s_with_the_defaults_and_fails_with_the_standard_variant(out):
+    """2D, 0.8 m deep, dx = 0.02 m (40 spacings), 30 s, corrected, artificial viscosity 0.01 (the default)."""
+    good = S.still_water(out, variant="corrected")
+    assert not good["error"] and good["t_reached"] >= 30.0
+    assert good["bed_error"] < 0.02                          # of rho g d, after 0.5 s (measured 1.32 %)
+    late = steady(good["history"])
+    assert max(r["nn_spread"] for r in late) < 0.01          # the lattice keeps its order (measured 0.0061)
+    assert max(r["kinetic_rel"] for r in late) < 1e-9        # spurious kinetic energy / (M g d), measured 2e-11
+    assert max(abs(r["volume_drift"]) for r in late) < 1e-4  # measured under 1e-5
+    bad = S.still_water(out, variant="standard", t_end=5.0)
+    assert bad["error"] and bad["t_reached"] < 2.0         # measured: escape at 0.30 s
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured: without artificial viscosity a surface mode grows at about "
+                                       "0.7/s from 8 s and the tank blows up at 16.8 s")
+def test_still_water_holds_for_30_s_without_artificial_viscosity(out):
+    r = S.still_water(out, variant="corrected", artificial_viscosity=0.0, tag="_av0", snapshot_every=5.0)
+    assert not r["error"]
+
+
+@pytest.mark.slow
+def test_time_step_sweep_finds_the_corrected_variant_stable_to_a_larger_courant_number(out):
+    """2D dam break a/dx = 20; 'stable' = through the far-wall impact to T = 3.5 without an error."""
+    def largest(variant):
+        rows = S.courant_sweep(out, n=20, T_end=3.5, variant=variant, scales=(1.0, 2.0, 3.0, 4.0, 5.0))
+        ok = [r["max_cfl"] for r in rows if not r["error"]]
+        failed = [r["max_cfl"] for r in rows if r["error"]]
+        return max(ok), min(failed, default=math.inf)
+    corrected, corrected_fails = largest("corrected")
+    standard, standard_fails = largest("standard")
+    # measured: corrected stable at max(u dt/h) = 1.37, fails at 1.96; standard stable at 0.96, fails at 1.43
+    assert corrected > 1.2 and standard < corrected and standard_fails < corrected_fails
+
+
+@pytest.mark.slow
+def test_shifting_delays_the_dam_break_failure_after_the_far_wall_impact(out):
+    """2D dam break a/dx = 40 to T = 5: every combination fails in the splash after the far-wall impact
+    (T ~ 3); shifting (A = 4, the default) carries both variants further."""
+    reached = {(v, a): S.dam_break_case(out, n=40, T_end=5.0, variant=v, shifting=a, tag=f"_A{a:g}",
+                                        snapshot_dT=None)["T_reached"]
+               for v in ("corrected", "standard") for a in (4.0, 0.0)}
+    for v in ("corrected", "standard"):
+        assert reached[(v, 4.0)] > reached[(v, 0.0)] + 0.3
+        assert reached[(v, 4.0)] > 3.5
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured: every variant fails in the dam break's splash at a/dx = 40 "
+                                       "(T = 3.4-4.2); see docs/stability.md, the stability suite")
+def test_the_dam_break_splash_survives_to_T_5(out):
+    r = S.dam_break_case(out, n=40, T_end=5.0, snapshot_dT=None, tag="_xf")
+    assert not r["error"]
+
+
+@pytest.mark.slow
+def test_position_divergence_detector_fails_where_the_density_threshold_survives(out):
+    """The alternative free-surface detector (div r < 1.5, Lee et al. 2008) misses surface particles of the
+    collapsing column; they become unknowns with a truncated kernel and the run blows up by T = 1.3, while
+    Eq. 20 (rho < 0.99 rho0) carries the run through the impact."""
+    div = S.dam_break_case(out, n=40, T_end=2.0, free_surface="divergence", snapshot_dT=None, tag="_div")
+    dens = S.dam_break_case(out, n=40, T_end=2.0, snapshot_dT=None, tag="_dens")
+    assert div["error"] and div["T_reached"] < 1.5
+    assert not dens["error"]
