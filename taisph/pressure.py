@@ -401,6 +401,49 @@ class PressureSolver:
                 ti.atomic_max(worst, i)
         return worst
 
+    def anchor_isolated(self, pairs) -> int:
+        """Make the PPE regular again where water is cut off from every Dirichlet particle (a droplet or tongue
+        whose particles are all above the free-surface threshold: its rows have no p = 0 neighbour, so A is
+        singular there and CG breaks down or stagnates). Connected sets of unknowns (pairs with c_ij > 0) with
+        no c_ij > 0 to a Dirichlet particle get their lowest-density fluid particle set to p = 0, as an isolated
+        body of water is at the pressure of the air around it. numpy, run only after a failed solve; returns
+        how many particles were anchored."""
+        import numpy as np
+
+        n = int(self.pt.n[None])
+        start = pairs.start.to_numpy()[: n + 1]
+        j = pairs.j.to_numpy()[: start[n]]
+        c = self.coef.to_numpy()[: start[n]]
+        i = np.repeat(np.arange(n), np.diff(start))
+        unk = self.pt.unknown.to_numpy()[:n].astype(bool)
+        live = c > 0
+        link = live & unk[i] & unk[j]
+        a, b = i[link], j[link]
+        label = np.arange(n)
+        while True:  # connected components by min-label propagation with pointer jumping
+            new = label.copy()
+            np.minimum.at(new, a, label[b])
+            new = new[new]
+            if np.array_equal(new, label):
+                break
+            label = new
+        grounded = np.zeros(n, bool)
+        grounded[label[i[live & unk[i] & ~unk[j]]]] = True
+        cut_off = unk & ~grounded[label]
+        if not cut_off.any():
+            return 0
+        kind = self.pt.kind.to_numpy()[:n]
+        rho = self.pt.rho.to_numpy()[:n]
+        key = np.where(kind == Kind.FLUID, rho, np.inf)  # prefer the fluid particle with the lowest density
+        members = np.flatnonzero(cut_off)
+        order = members[np.lexsort((key[members], label[members]))]
+        first = order[np.r_[True, label[order][1:] != label[order][:-1]]]
+        unknown = self.pt.unknown.to_numpy()
+        unknown[first] = 0
+        self.pt.unknown.from_numpy(unknown)
+        self.count[None] = int(self.count[None]) - len(first)
+        return int(len(first))
+
     def worst_row(self) -> int:
         """Storage index of the unknown with the largest residual |r_i| after a solve (-1 if none): where a
         failed solve went wrong."""

@@ -41,6 +41,7 @@ CHOICES = {
     "position_update": ("trapezoid", "euler"),
     "wall_wet": ("fluid", "contact"),
     "free_surface": ("density", "divergence"),
+    "isolated_water": ("error", "anchor"),
 }
 
 # free_surface="divergence": div r below this marks the free surface (Lee et al. 2008: 1.5 in 2D, 2.4 in 3D;
@@ -310,6 +311,9 @@ class Numerics:
     free_surface: str = "density"       # free-surface detector: "density" (Eq. 20) or "divergence" (div r, Lee 2008)
     free_surface_ratio: float = 0.99    # Eq. (20): rho* < ratio * rho_ref marks a free-surface (p = 0) particle
     divergence_threshold: float | None = None  # "divergence": div r below this is free surface (None: 1.5 2D, 2.4 3D)
+    isolated_water: str = "error"       # water cut off from every p = 0 particle (singular PPE): "error" stops
+    #                                     the run with PressureSolveError; "anchor" sets its least dense particle
+    #                                     to p = 0 and solves again (after a failed solve only)
     eta_factor: float = 0.1             # eta = eta_factor * h in Eqs. (14), (18), (19)
     correction_cond_max: float = 50.0   # L_i falls back to the identity above this condition number of Eq. (17)
     pressure_gradient: str = "hybrid"   # "symmetric" (Eq. 18), "difference" or "hybrid" (see operators.py)

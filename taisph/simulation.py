@@ -177,6 +177,13 @@ class Simulation:
         c4 = _time.perf_counter()
         ppe.assemble(self.pairs, dt)
         info = ppe.solve(self.pairs)
+        anchored = 0
+        if not info.converged and info.reason != "iteration cap" and self.scene.numerics.isolated_water == "anchor":
+            anchored = ppe.anchor_isolated(self.pairs)
+            if anchored:  # solve again, cold: a broken-down solve can leave NaN in p
+                self.particles.p.fill(0.0)
+                ppe.assemble(self.pairs, dt)
+                info = ppe.solve(self.pairs)
         ti.sync()
         c5 = _time.perf_counter()
         if not info.converged:
@@ -215,7 +222,7 @@ class Simulation:
         self.last_stats = dict(
             step=k, t=self.t, dt=dt, cg_iters=info.iterations, cg_residual=info.residual,
             n_unknown=info.unknowns, max_speed=self._u_max, L_fallbacks=l_fallbacks,
-            pair_fallbacks=info.symmetric_fallbacks, rebuilds=rebuilds, wall_held=held,
+            pair_fallbacks=info.symmetric_fallbacks, rebuilds=rebuilds, wall_held=held, anchored=anchored,
             wall_neighbour=(c1 - c0) + (c3 - c2), wall_operators=(c2 - c1) + (c4 - c3) + (c6 - c5),
             wall_pressure=c5 - c4, wall_step=c6 - c0)
         return self.last_stats

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import taisph
-from taisph import FluidBlock, Scene, SolidBox, Tank, pressure
+from taisph import FluidBlock, Numerics, Scene, SolidBox, Tank, pressure
 from taisph.errors import NonFiniteError, PairCapacityError, ParticleEscapeError, PressureSolveError
 from taisph.kinds import Kind
 from taisph.simulation import Simulation
@@ -139,6 +139,19 @@ def test_a_singular_pressure_system_is_named_not_iterated_to_the_cap():
         Simulation(sc).run()
     assert e.value.where["iterations"] <= pressure.STAGNATION_WINDOW + 100
     assert "particle" in e.value.where
+
+
+def test_water_cut_off_from_the_air_is_anchored_when_asked(tmp_path):
+    """isolated_water="anchor": the sealed tank's singular solve is repaired by setting one particle of the cut-off
+    water to p = 0 (the least dense, under the lid) and solving again; the run goes on and says so per step."""
+    sc = Scene(name="lid", dim=2, dx=0.1, tank=Tank((0, 0), (0.8, 1.2)), fluid=(FluidBlock((0, 0), (0.8, 0.8)),),
+               solids=(SolidBox((0, 0.8), (0.8, 1.2)),), t_end=0.5, numerics=Numerics(isolated_water="anchor"))
+    sim = Simulation(sc)
+    sim.run(out=tmp_path / "lid.h5", max_steps=5)
+    run = taisph.read_run(tmp_path / "lid.h5")
+    assert run.steps["anchored"][0] >= 1 and (run.steps["cg_residual"] <= sc.numerics.cg_tol).all()
+    p = sim.state_by_pid()["p"]
+    assert np.isfinite(p).all() and p.max() > 0.5 * 1000 * 9.81 * 0.6  # a hydrostatic column below the anchor
 
 
 def test_a_damaged_run_file_is_a_clear_error(tmp_path):
