@@ -1,4 +1,4 @@
-"""The stability suite: where the methods fail, on the CPU in about 40 minutes (2 cores), `--quick` in minutes.
+"""The stability suite: where the methods fail, on the CPU in about 30 minutes (2 cores), `--quick` in minutes.
 
     python demos/stability.py [--out runs/stability] [--quick] [--studies still,courant,shifting,detector]
 
