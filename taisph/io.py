@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import h5py
@@ -214,22 +215,16 @@ def read_run(path) -> Run:
         return _read_run(path)
 
 
-class _damage:
+@contextmanager
+def _damage(path):
     """Turn what a damaged file raises while it is read (HDF5's OSError or RuntimeError, a missing group's
     KeyError) into a ValueError that names the file and says what to do."""
-
-    def __init__(self, path):
-        self.path = path
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, kind, err, tb):
-        if kind is not None and issubclass(kind, (OSError, KeyError, TypeError, RuntimeError)) and not isinstance(err, ValueError):
-            raise ValueError(f"{self.path} is a damaged taisph run file ({kind.__name__}: {err}): it was truncated "
-                             f"or altered after writing; a run killed while writing stays readable, so copy it "
-                             f"again or rerun") from err
-        return False
+    try:
+        yield
+    except (OSError, KeyError, TypeError, RuntimeError) as err:
+        raise ValueError(f"{path} is a damaged taisph run file ({type(err).__name__}: {err}): it was truncated "
+                         f"or altered after writing; a run killed while writing stays readable, so copy it "
+                         f"again or rerun") from err
 
 
 def _read_run(path) -> Run:

@@ -209,6 +209,18 @@ def still_water(out, *, dim: int = 2, dx: float = 0.02, t_end: float = 30.0, var
                 history=hist, path=str(path))
 
 
+DAM_A = 0.146  # m, the dam-break column of the studies (Koshizuka & Oka)
+
+
+def _dam_break(n: int, T_end: float, **kw):
+    """The studies' 2D dam break, a/dx = n, to T_end in T = t sqrt(2g/a) (water's g)."""
+    from . import scenes
+    from .scene import Fluid
+
+    g = Fluid().g
+    return scenes.dam_break(dim=2, a=DAM_A, dx=DAM_A / n, t_end=T_end / math.sqrt(2 * g / DAM_A), **kw)
+
+
 def dam_break_case(out, *, n: int = 40, T_end: float = 5.0, variant: str = "corrected", tag: str = "",
                    snapshot_dT: float | None = 0.25, **numerics) -> dict:
     """The 2D dam break (a = 0.146 m, a/dx = n) through the far-wall impact (T ~ 3) and its splash to T_end
@@ -217,11 +229,9 @@ def dam_break_case(out, *, n: int = 40, T_end: float = 5.0, variant: str = "corr
     snapshot (every `snapshot_dT` in T)."""
     from pathlib import Path
 
-    from . import scenes
-
-    a, g = 0.146, 9.81
+    sc = _dam_break(n, T_end, variant=variant, **numerics)
+    a, g = DAM_A, sc.material.g
     ts = math.sqrt(2 * g / a)
-    sc = scenes.dam_break(dim=2, a=a, dx=a / n, t_end=T_end / ts, variant=variant, **numerics)
     path = Path(out) / f"dam_{n}_{variant}{tag}.h5"
     every = None if snapshot_dT is None else snapshot_dT / ts
     run, error, wall, sim = _run_recorded(sc, path, snapshot_every=every)
@@ -286,12 +296,9 @@ def shifting_cost(*, n: int = 40, T: float = 1.0, steps: int = 40) -> dict:
 
     import taichi as ti
 
-    from . import scenes
     from .simulation import Simulation
 
-    a, g = 0.146, 9.81
-    ts = math.sqrt(2 * g / a)
-    sim = Simulation(scenes.dam_break(dim=2, a=a, dx=a / n, t_end=T / ts))
+    sim = Simulation(_dam_break(n, T))
     sim.run()
     step_ms, shift_ms = [], []
     for _ in range(steps):
