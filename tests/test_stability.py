@@ -155,3 +155,44 @@ def test_position_divergence_detector_fails_where_the_density_threshold_survives
     dens = S.dam_break_case(out, n=40, T_end=2.0, snapshot_dT=None, tag="_dens")
     assert div["error"] and div["T_reached"] < 1.5
     assert not dens["error"]
+
+
+@pytest.mark.slow
+def test_the_suite_demo_runs_quick_and_draws_every_chart(tmp_path):
+    """`python demos/stability.py --quick` (about 3 minutes): every study, stability.json and the four charts."""
+    import json
+    import pathlib
+    import subprocess
+    import sys
+    demo = pathlib.Path(__file__).parents[1] / "demos" / "stability.py"
+    r = subprocess.run([sys.executable, str(demo), "--quick", "--out", str(tmp_path), "--arch", "cpu"],
+                       capture_output=True, text=True, timeout=1200)
+    assert r.returncode == 0, r.stderr[-2000:]
+    results = json.loads((tmp_path / "stability.json").read_text())
+    assert {"still", "courant", "shifting", "detector", "shifting_cost"} <= set(results)
+    for name in ("still_water", "courant_sweep", "shifting", "free_surface"):
+        assert (tmp_path / f"{name}.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("dim,bulk", [(2, 2.0), pytest.param(3, 3.0, marks=pytest.mark.slow)])  # 3D: 17 s
+def test_divergence_of_position_is_the_dimension_in_the_bulk_and_low_at_the_surface(dim, bulk):
+    """div r = -sum_j V_j r_ij dW/dr (the "divergence" free-surface detector) on the still-water lattice:
+    within 2 % of dim inside, below Lee et al.'s threshold (1.5 / 2.4) in the surface row away from the walls,
+    and that row, and only it, is Dirichlet."""
+    import taisph
+    from taisph import scenes
+    sc = scenes.hydrostatic(dim=dim, dx=0.05, depth=0.4, length=0.4, width=0.3, free_surface="divergence")
+    sim = taisph.Simulation(sc)
+    sim.step()
+    n = sim.n
+    div = sim.ppe.position_divergences(sim.pairs)
+    kind = sim.particles.kind.to_numpy()[:n]
+    x = sim.particles.x.to_numpy()[:n]
+    unknown = sim.particles.unknown.to_numpy()[:n]
+    fluid = kind == Kind.FLUID
+    z = x[:, -1]
+    inner = np.all((x[:, :-1] > 0.12) & (x[:, :-1] < 0.18 + 0.1 * (dim == 2)), axis=1)  # away from side walls
+    assert np.abs(div[fluid & (z < 0.2)] / bulk - 1).max() < 0.02
+    top = fluid & (z > 0.37) & inner
+    assert top.any() and (div[top] < sc.divergence_threshold).all() and (unknown[top] == 0).all()
+    assert (unknown[fluid & (z < 0.33)] == 1).all()
