@@ -28,7 +28,7 @@ import numpy as np
 import taisph
 from taisph import stability as S
 
-TS = math.sqrt(2 * 9.81 / 0.146)  # T = t sqrt(2g/a) of the dam break
+TS = S.dam_time_scale(9.81)  # T = t sqrt(2g/a) of the dam break
 STABLE_T = 3.5  # a time step is stable when the dam break gets through the far-wall impact to this T
 
 

@@ -212,13 +212,17 @@ def still_water(out, *, dim: int = 2, dx: float = 0.02, t_end: float = 30.0, var
 DAM_A = 0.146  # m, the dam-break column of the studies (Koshizuka & Oka)
 
 
+def dam_time_scale(g: float) -> float:
+    """sqrt(2 g / a) of the studies' dam break: T = t times this."""
+    return math.sqrt(2 * g / DAM_A)
+
+
 def _dam_break(n: int, T_end: float, **kw):
     """The studies' 2D dam break, a/dx = n, to T_end in T = t sqrt(2g/a) (water's g)."""
     from . import scenes
     from .scene import Fluid
 
-    g = Fluid().g
-    return scenes.dam_break(dim=2, a=DAM_A, dx=DAM_A / n, t_end=T_end / math.sqrt(2 * g / DAM_A), **kw)
+    return scenes.dam_break(dim=2, a=DAM_A, dx=DAM_A / n, t_end=T_end / dam_time_scale(Fluid().g), **kw)
 
 
 def dam_break_case(out, *, n: int = 40, T_end: float = 5.0, variant: str = "corrected", tag: str = "",
@@ -231,7 +235,7 @@ def dam_break_case(out, *, n: int = 40, T_end: float = 5.0, variant: str = "corr
 
     sc = _dam_break(n, T_end, variant=variant, **numerics)
     a, g = DAM_A, sc.material.g
-    ts = math.sqrt(2 * g / a)
+    ts = dam_time_scale(g)
     path = Path(out) / f"dam_{n}_{variant}{tag}.h5"
     every = None if snapshot_dT is None else snapshot_dT / ts
     run, error, wall, sim = _run_recorded(sc, path, snapshot_every=every)

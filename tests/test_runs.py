@@ -130,11 +130,16 @@ def test_a_solve_that_stops_making_progress_stops_before_the_cap(tmp_path, monke
     assert taisph.read_run(tmp_path / "stag.h5").attrs["status"] == "error"
 
 
+def sealed_tank(numerics=None):
+    """0.8 m of water under a solid lid (2D, dx = 0.1 m): no free surface, so no Dirichlet particle."""
+    return Scene(name="lid", dim=2, dx=0.1, tank=Tank((0, 0), (0.8, 1.2)), fluid=(FluidBlock((0, 0), (0.8, 0.8)),),
+                 solids=(SolidBox((0, 0.8), (0.8, 1.2)),), t_end=0.5, numerics=numerics or Numerics())
+
+
 def test_a_singular_pressure_system_is_named_not_iterated_to_the_cap():
     """Water sealed under a lid has no free surface, so no Dirichlet particle: the PPE is singular and its
     source inconsistent. CG breaks down or stagnates long before its 2000-iteration cap, and says so."""
-    sc = Scene(name="lid", dim=2, dx=0.1, tank=Tank((0, 0), (0.8, 1.2)), fluid=(FluidBlock((0, 0), (0.8, 0.8)),),
-               solids=(SolidBox((0, 0.8), (0.8, 1.2)),), t_end=0.5)
+    sc = sealed_tank()
     with pytest.raises(PressureSolveError, match=r"did not converge \((breakdown|stagnation)\) at step 1") as e:
         Simulation(sc).run()
     assert e.value.where["iterations"] <= pressure.STAGNATION_WINDOW + 100
@@ -144,8 +149,7 @@ def test_a_singular_pressure_system_is_named_not_iterated_to_the_cap():
 def test_water_cut_off_from_the_air_is_anchored_when_asked(tmp_path):
     """isolated_water="anchor": the sealed tank's singular solve is repaired by setting one particle of the cut-off
     water to p = 0 (the least dense, under the lid) and solving again; the run goes on and says so per step."""
-    sc = Scene(name="lid", dim=2, dx=0.1, tank=Tank((0, 0), (0.8, 1.2)), fluid=(FluidBlock((0, 0), (0.8, 0.8)),),
-               solids=(SolidBox((0, 0.8), (0.8, 1.2)),), t_end=0.5, numerics=Numerics(isolated_water="anchor"))
+    sc = sealed_tank(Numerics(isolated_water="anchor"))
     sim = Simulation(sc)
     sim.run(out=tmp_path / "lid.h5", max_steps=5)
     run = taisph.read_run(tmp_path / "lid.h5")
