@@ -26,9 +26,10 @@ class Integrator:
         self.bad_in = ti.field(ti.i32, shape=())  # the same for the state a step started from
 
     @ti.kernel
-    def predictor(self, dt: float) -> float:
-        """u*, r* from gravity and the viscous acceleration in acc; returns the largest displacement |r* - r^n|.
-        A non-finite u* or r* is flagged in `bad`."""
+    def predictor(self, dt: float, fraction: float) -> float:
+        """u* from gravity and the viscous acceleration in acc, r* = r^n + fraction dt u* (Numerics.predictor:
+        1 for "full", 1/2 for "half"); returns the largest displacement |r* - r^n|. A non-finite u* or r* is
+        flagged in `bad`."""
         dmax = 0.0
         self.bad[None] = 0
         self.bad_in[None] = 0
@@ -40,8 +41,8 @@ class Integrator:
             if self.pt.kind[i] == Kind.FLUID:
                 u = self.pt.v[i] + dt * (self.gravity + self.pt.acc[i])
                 self.pt.v[i] = u
-                self.pt.x[i] += dt * u
-                ti.atomic_max(dmax, dt * u.norm())
+                self.pt.x[i] += fraction * dt * u
+                ti.atomic_max(dmax, fraction * dt * u.norm())
                 if not (u.dot(u) + self.pt.x[i].dot(self.pt.x[i]) < FINITE_LIMIT):
                     ti.atomic_max(self.bad[None], i + 1)
             elif self.pt.kind[i] != Kind.MOVING_WALL:  # a paddle keeps its prescribed velocity

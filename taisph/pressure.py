@@ -51,7 +51,8 @@ class PressureSolver:
                  source: str = "density", relaxation: float = 1.0, wall_rows: str = "extrapolated",
                  rho0: float = 1000.0, gravity=(0.0, -9.81), hydrostatic_consistency: bool = True,
                  wall_wet_ratio: float = 0.0, wall_wet: str = "fluid", dx: float = 0.0,
-                 free_surface: str = "density", divergence_threshold: float = 1.5):
+                 free_surface: str = "density", divergence_threshold: float = 1.5,
+                 predictor_fraction: float = 1.0):
         self.pt = particles
         self.dim = particles.dim
         self.h_inv = 1.0 / h
@@ -63,6 +64,8 @@ class PressureSolver:
         self.tol = float(tol)
         self.max_iter = int(max_iter)
         self.mixed = source == "mixed"
+        self.carry = 1.0 - float(predictor_fraction)  # the part of the step the density source is carried over
+        self.split = self.carry > 0.0
         self.relax = float(relaxation)
         self.extrapolated = wall_rows == "extrapolated"
         self.rho0 = float(rho0)
@@ -249,13 +252,14 @@ class PressureSolver:
                 ext_acc += c * self.wall_acc[None].dot(x_ij)
                 if fb:
                     ti.atomic_add(self.fallbacks[None], 1)
-                if ti.static(self.mixed):
+                if ti.static(self.mixed or self.split):
                     g = grad_w_cubic(x_ij, self.h_inv, self.a_d)
                     if ti.static(self.corrected):
                         g = self.pt.L[i] @ g
                     vj = self.pt.v[j]
-                    if wall_j:
-                        vj += dt * self.gravity
+                    if ti.static(self.mixed):
+                        if wall_j:
+                            vj += dt * self.gravity
                     div += self.mass / self.rho_eff(j) * (vj - self.pt.v[i]).dot(g)
             self.diag[i] = dsum
             rhs = 0.0
@@ -275,6 +279,11 @@ class PressureSolver:
                         # at b = 1 (Eq. 11), 0.5 at b = 1.5, -1 (unstable) at b = 2. At b = 1 near-wall modes
                         # outgrow that weak damping after ~5 s in still water; b = 1.5 holds 10 s (measured).
                         rhs = self.relax * (self.pt.rho[i] - self.pt.rho_ref[i]) / (self.pt.rho_ref[i] * dt * dt)
+                        if ti.static(self.split):
+                            # predictor "half": r* is r^n + dt u*/2; the density the step would reach at
+                            # r^n + dt u* is rho* (1 - (1/2) dt div u*), so the source carries rho* on by div u*
+                            # (walls at their own velocity) to the full step.
+                            rhs -= (self.relax * self.carry * self.pt.rho[i] / self.pt.rho_ref[i]) * div / dt
                     if ti.static(self.hydro_consistent):
                         rhs += ext
             self.b[i] = rhs

@@ -42,6 +42,7 @@ CHOICES = {
     "wall_wet": ("fluid", "contact"),
     "free_surface": ("density", "divergence"),
     "isolated_water": ("error", "anchor"),
+    "predictor": ("full", "half"),
 }
 
 # free_surface="divergence": div r below this marks the free surface (Lee et al. 2008: 1.5 in 2D, 2.4 in 3D;
@@ -323,6 +324,9 @@ class Numerics:
     #                                     particles only where water touches the plate (dry above an air gap)
     wall_contact: float = 0.4           # no fluid centre nearer than this * dx to a wall face (0: off; operators)
     position_update: str = "trapezoid"  # "trapezoid" (Eq. 15) or "euler" (r^{n+1} = r^n + dt u^{n+1})
+    predictor: str = "full"             # where the pressure is solved: "full" (r* = r^n + dt u*, the paper) or
+    #                                     "half" (r* = r^n + dt u*/2, the density source carried on to the full
+    #                                     step by div u*): "full" damps a wave by (pi/2) omega dt per period
     shifting: float = 4.0               # particle-shifting coefficient A (0: off; Skillen et al. 2013 use 1-6)
     artificial_viscosity: float = 0.0   # alpha of Scene.nu_artificial = alpha h sqrt(g d) (0: off)
     hydrostatic_consistency: bool = True  # add sum_j c_ij rho0 g.x_ij to fluid rows (exact hydrostatics)
@@ -342,6 +346,9 @@ class Numerics:
     def __post_init__(self):
         if self.variant not in VARIANTS:
             raise ValueError(f"variant={self.variant!r} is not known: choose one of {', '.join(VARIANTS)}")
+        if self.predictor == "half" and self.source != "density":
+            raise ValueError("predictor='half' carries the density source on by div u*: it needs source='density' "
+                             f"(got source={self.source!r})")
         if self.wall_wet == "contact" and self.wall_rows != "extrapolated":
             raise ValueError("wall_wet='contact' classifies extrapolated wall rows: it needs wall_rows='extrapolated'")
         for name, allowed in CHOICES.items():

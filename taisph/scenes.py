@@ -104,6 +104,12 @@ def dam_break(dim: int = 2, a: float = 0.146, dx: float | None = None, width: fl
 REFLECTION_SPACING = (0.0, 0.1, 0.25)
 
 
+# The wave scenes' numerics (docs/stability.md items 12 and 17). plate_impact keeps the earlier pair (full-step
+# predictor, artificial viscosity 0.01) that its measurements were made with.
+FLUME_NUMERICS = dict(predictor="half", artificial_viscosity=0.02)
+PLATE_NUMERICS = dict(predictor="full", artificial_viscosity=0.01)
+
+
 def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.8, dx: float = 0.04,
                absorber: str = "damping", working_length: float = 3.8, damping_length: float | None = None,
                sigma_max: float = 10.0, slope: float = 1 / 20, width: float = 0.4, freeboard: float | None = None,
@@ -121,9 +127,13 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
     from it, and `r0`, `r1`, `r2` for reflection analysis at 3.0 m + (0, L/10, L/4) (the plate's position in
     the paper; fixed, so working_length must exceed 3.0 m + L/4). An explicit `numerics` is used as given
     (with `variant` and the keyword overrides): set its artificial_viscosity yourself (a warning says so when
-    it is 0). 3D: `width` (m) wide, gauges on the centre line. The artificial viscosity defaults to 0.01
-    (Scene.nu_artificial): without it the surface next to the paddle disorders and the run fails within three
-    periods at full height (docs/stability.md, item 12)."""
+    it is 0). 3D: `width` (m) wide, gauges on the centre line.
+
+    Numerics defaults (FLUME_NUMERICS): the pressure is solved half a step ahead (predictor="half"): the paper's
+    full-step predictor damps a wave by (pi/2) omega dt per period, 6 % of its height over one wavelength at
+    dx = 0.04 m (docs/stability.md item 17); and an artificial viscosity of 0.02 (Scene.nu_artificial): without
+    one the surface next to the paddle disorders and the run fails within three periods at full height
+    (item 12), and 0.01 no longer holds it once the predictor's damping is gone."""
     from .waves import LinearWave, PistonMotion
 
     if not isinstance(dim, int) or dim not in (2, 3):
@@ -152,9 +162,9 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
         import warnings
         warnings.warn("wave_flume: the Numerics given has artificial_viscosity = 0; regular waves at full height "
                       "then disorder next to the paddle within about three periods (docs/stability.md item 12). "
-                      "Pass artificial_viscosity=0.01 (the scene's default) unless that is what you test.",
+                      "Pass artificial_viscosity=0.02 (the scene's default) unless that is what you test.",
                       UserWarning, stacklevel=2)
-    numerics = _numerics(numerics, variant, numerics_overrides, artificial_viscosity=0.01)
+    numerics = _numerics(numerics, variant, numerics_overrides, **FLUME_NUMERICS)
     room = math.ceil((0.5 * stroke + 2 * dx) / dx) * dx  # behind the paddle at full retraction, 2 dx spare
     x_p = room + numerics.support_layers * dx  # the paddle is as thick as the tank's walls
     x_abs = x_p + working_length
@@ -257,6 +267,8 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
         raise ValueError(f"the plate {plate_length!r} x {plate_width!r} m must have positive sides")
     if numerics is None:
         numerics_overrides.setdefault("wall_wet", "contact")  # a dry plate reads 0, not suction across the gap
+        for name, value in PLATE_NUMERICS.items():
+            numerics_overrides.setdefault(name, value)
     from .waves import LinearWave, PistonMotion
     g = (material or Fluid()).g
     near = 0.5 * PistonMotion(LinearWave(H=H, T=T, d=depth, g=g), ramp_periods=ramp_periods).stroke + 2 * dx

@@ -29,6 +29,7 @@ from .pressure import PressureSolver
 from .probes import ForceSampler, LineSampler, ProbeSampler, warn_probes
 from .scene import Scene
 
+PREDICTOR_FRACTION = {"full": 1.0, "half": 0.5}  # r* = r^n + fraction dt u* (Numerics.predictor)
 PAIR_MARGIN = 1.3  # pair capacity over the lattice neighbour count (room for compression and disorder)
 
 
@@ -113,7 +114,8 @@ class Simulation:
                                   hydrostatic_consistency=num.hydrostatic_consistency,
                                   wall_wet_ratio=num.wall_wet_ratio,
                                   wall_wet=num.wall_wet, dx=scene.dx, free_surface=num.free_surface,
-                                  divergence_threshold=scene.divergence_threshold)
+                                  divergence_threshold=scene.divergence_threshold,
+                                  predictor_fraction=PREDICTOR_FRACTION[num.predictor])
         self.integ = Integrator(pt, self.gravity, num.position_update)
         self.probes = ProbeSampler(pt, self.grid, scene.probes, h=self.h, gravity=self.gravity, mass=data.mass)
         self.forces = ForceSampler(pt, scene, data, h=self.h, mass=data.mass, rho0=scene.material.rho0)
@@ -153,7 +155,7 @@ class Simulation:
         if self.corrected:
             ops.correction(self.candidates)
         ops.viscous_acceleration(self.candidates)
-        dmax = integ.predictor(dt)
+        dmax = integ.predictor(dt, PREDICTOR_FRACTION[self.scene.numerics.predictor])
         self._check_finite(k, t, "predictor")
         if self.motion is not None:  # the paddle at t^{n+1} for the projection
             dmax = max(dmax, self._move_paddle(t + dt))

@@ -315,3 +315,46 @@ def shifting_cost(*, n: int = 40, T: float = 1.0, steps: int = 40) -> dict:
         step_ms.append(1e3 * stats["wall_step"])
     step, shift = float(np.median(step_ms)), float(np.median(shift_ms))
     return dict(n=n, T=T, particles=sim.n, step_ms=step, shift_ms=shift, share=shift / step)
+
+
+def standing_wave(*, dx: float = 0.04, amplitude: float = 0.0625, periods: float = 3.0, length: float = 2.88,
+                  depth: float = 0.8, **numerics) -> dict:
+    """The numerical damping of a linear standing wave (2D): a closed tank `length` (m) long, `depth` (m)
+    deep, started flat with the velocity field of the mode of wavelength `length` (antinode elevation
+    `amplitude`, m, a quarter period later), run for `periods` periods with `numerics` (Numerics fields). The
+    surface gauge at the middle of the tank sits on an antinode. Returns the theory's period and the
+    amplitude's decay per period, fitted (log-linear) to the largest |elevation| of every half period, the
+    crests and the troughs separately (they differ by the wave's second harmonic) and averaged, with the
+    median time step and the particle count."""
+    from . import scenes
+    from .simulation import Simulation
+
+    g = 9.81
+    scene = scenes.hydrostatic(dim=2, dx=dx, length=length, depth=depth, freeboard=0.3, t_end=1.0, **numerics)
+    k = 2 * math.pi / length
+    omega = math.sqrt(g * k * math.tanh(k * depth))
+    T = 2 * math.pi / omega
+    sim = Simulation(scene)
+    st = sim.state_by_pid()
+    x, water = st["x"], st["kind"] == Kind.FLUID
+    z = x[:, 1] - scene.tank.lo[1]
+    v = np.zeros_like(x)
+    speed = amplitude * g * k / omega / math.cosh(k * depth)
+    v[water, 0] = -speed * np.cosh(k * z[water]) * np.sin(k * (x[water, 0] - scene.tank.lo[0]))
+    v[water, 1] = speed * np.sinh(k * z[water]) * np.cos(k * (x[water, 0] - scene.tank.lo[0]))
+    sim.particles.set_by_pid("v", v)
+    t, eta = [], []
+    while sim.t < periods * T:
+        sim.step()
+        t.append(sim.t)
+        eta.append(sim.samples["gauges"][0] - depth)
+    t, eta = np.array(t), np.array(eta)
+    peaks = []
+    for j in range(int(2 * periods)):
+        window = np.abs(t - (T / 4 + j * T / 2)) < T / 4
+        if window.any() and T / 4 + (j + 1) * T / 2 <= t[-1] + T / 4:
+            peaks.append((T / 4 + j * T / 2, float(np.abs(eta[window]).max())))
+    tp, ap = np.array(peaks).T
+    slopes = [np.polyfit(tp[s::2], np.log(ap[s::2]), 1)[0] for s in (0, 1) if len(tp[s::2]) >= 2]
+    decay = 1 - math.exp(float(np.mean(slopes)) * T)
+    return dict(T=T, decay_per_period=decay, peaks=peaks, dt=float(np.median(np.diff(t))), particles=sim.n)

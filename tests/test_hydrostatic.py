@@ -95,6 +95,12 @@ def test_2d_corrected_variant_with_eq11_gain_of_one_meets_every_bound_for_ten_se
     assert all(ok for ok, _ in b.values()), b
 
 
+@pytest.mark.slow  # about a minute: the wave scenes' predictor (docs/stability.md item 17) in still water
+def test_2d_half_step_predictor_meets_every_bound_for_ten_seconds():
+    b = report(Record(2, "corrected", 10.0, predictor="half"), 0.5, 10.0)
+    assert all(ok for ok, _ in b.values()), b
+
+
 @pytest.mark.xfail(strict=True, reason="standard ISPH (plain kernel gradient) blows up within 0.4 s here")
 def test_2d_standard_variant_meets_every_bound_for_ten_seconds():
     b = report(Record(2, "standard", 10.0), 0.5, 10.0)

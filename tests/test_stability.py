@@ -196,3 +196,16 @@ def test_divergence_of_position_is_the_dimension_in_the_bulk_and_low_at_the_surf
     top = fluid & (z > 0.37) & inner
     assert top.any() and (div[top] < sc.divergence_threshold).all() and (unknown[top] == 0).all()
     assert (unknown[fluid & (z < 0.33)] == 1).all()
+
+
+def test_the_full_step_predictor_damps_a_standing_wave_and_the_half_step_predictor_does_not():
+    """A linear standing wave (2D, 2.88 m x 0.8 m, antinode 62.5 mm, dx = 0.08 m, 3 periods, no artificial
+    viscosity). Solving the pressure at r* = r^n + dt u* (the paper's predictor, Numerics.predictor = "full")
+    makes the restoring force act on a position a step ahead, which damps an oscillation by about
+    (pi/2) omega dt per period: 5.4 % here, measured 6.6 %; at r^n + dt u*/2 with the density source carried
+    on to the full step ("half") the measured decay is -0.2 % (docs/stability.md item 17)."""
+    full = S.standing_wave(dx=0.08, artificial_viscosity=0.0)
+    half = S.standing_wave(dx=0.08, artificial_viscosity=0.0, predictor="half")
+    model = math.pi / 2 * (2 * math.pi / full["T"]) * full["dt"]
+    assert 0.8 * model < full["decay_per_period"] < 1.5 * model
+    assert abs(half["decay_per_period"]) < 0.01
