@@ -9,7 +9,7 @@ import taichi as ti
 
 from .geometry import ParticleData
 
-PERSISTENT = ("x", "v", "p", "rho_ref", "rho_open", "face", "x_rest", "kind", "pid")
+PERSISTENT = ("x", "v", "p", "p_prev", "rho_ref", "rho_open", "face", "x_rest", "kind", "pid")
 
 
 @ti.data_oriented
@@ -26,6 +26,7 @@ class Particles:
         self.v0 = vec()         # m/s, u^n kept during a step
         self.acc = vec()        # m/s^2, scratch acceleration (viscous, then pressure)
         self.p = scal()         # Pa, pressure (warm start of the next solve)
+        self.p_prev = scal()    # Pa, the pressure of the step before (Numerics.pressure_guess = "extrapolated")
         self.rho = scal()       # kg/m^3, summation density rho* (Eq. 12) at r*
         self.rho_n = scal()     # kg/m^3, summation density at r^n (start of the step)
         self.rho_ref = scal()   # kg/m^3, reference density rho of Eq. (11)
@@ -62,6 +63,7 @@ class Particles:
         self.x.from_numpy(padded(data.x.astype(np.float64)).astype(self._np_float()))
         self.v.from_numpy(np.zeros((self.capacity, self.dim), self._np_float()))
         self.p.from_numpy(np.zeros(self.capacity, self._np_float()))
+        self.p_prev.from_numpy(np.zeros(self.capacity, self._np_float()))
         self.rho_ref.from_numpy(padded(data.rho_ref.astype(np.float64)).astype(self._np_float()))
         self.rho_open.from_numpy(padded(data.rho_open.astype(np.float64)).astype(self._np_float()))
         self.face.from_numpy(padded(np.asarray(data.face, np.float64)).astype(self._np_float()))

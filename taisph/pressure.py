@@ -81,6 +81,7 @@ class PressureSolver:
         self.hydro_consistent = bool(hydrostatic_consistency)
         self.rho_g = ti.Vector([rho0 * g for g in gravity])
         self.rho0_ = float(rho0)
+        self.multilevel = None  # a multilevel.MultilevelPreconditioner replaces Jacobi's z = r / diag
         self.wall_acc = ti.Vector.field(len(gravity), float, shape=())  # m/s^2, acceleration of moving walls
         self.gravity = ti.Vector(list(gravity))
         cap = particles.capacity
@@ -309,6 +310,16 @@ class PressureSolver:
 
     # -- Jacobi-preconditioned CG -------------------------------------------------------------------------
     @ti.kernel
+    def extrapolate_guess(self, ratio: float, ready: ti.i32):
+        """The initial guess p^n + ratio (p^n - p^{n-1}) for the unknowns (ratio = dt_n / dt_{n-1}; p^n where not
+        `ready`, i.e. no p^{n-1} yet); p_prev keeps p^n for the next step."""
+        for i in range(self.pt.n[None]):
+            pn = self.pt.p[i]
+            if ready and self.pt.unknown[i]:
+                self.pt.p[i] = pn + ratio * (pn - self.pt.p_prev[i])
+            self.pt.p_prev[i] = pn
+
+    @ti.kernel
     def _start(self, pairs: ti.template()) -> float:
         """r = b - A p (warm start from the last pressure), z = M^-1 r, d = z; returns r.z; dot2 = b.b,
         rr0 = r.r."""
@@ -365,7 +376,13 @@ class PressureSolver:
     def solve(self, pairs) -> SolveInfo:
         """Solve A p = b in place in particles.p, starting from the current p (warm start)."""
         n_unknown = int(self.count[None])
+        ml = self.multilevel
+        if ml is not None:
+            ml.setup(pairs)
         rz = self._start(pairs)
+        if ml is not None:
+            rz = ml.apply(self.r, self.z)
+            self.d.copy_from(self.z)
         bnorm = math.sqrt(self.dot2[None])
         fb = int(self.fallbacks[None])
         if bnorm == 0.0:
@@ -381,6 +398,8 @@ class PressureSolver:
                 reason = "breakdown"
                 break
             rz_new = self._update(rz / dad)
+            if ml is not None:
+                rz_new = ml.apply(self.r, self.z)
             rnorm = math.sqrt(max(self.dot2[None], 0.0))
             self._direction(rz_new / rz if rz != 0 else 0.0)
             rz = rz_new

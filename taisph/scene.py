@@ -43,6 +43,8 @@ CHOICES = {
     "free_surface": ("density", "divergence"),
     "isolated_water": ("error", "anchor"),
     "predictor": ("full", "half"),
+    "pressure_guess": ("previous", "extrapolated", "zero"),
+    "cg_preconditioner": ("jacobi", "multilevel"),
 }
 
 # free_surface="divergence": div r below this marks the free surface (Lee et al. 2008: 1.5 in 2D, 2.4 in 3D;
@@ -309,6 +311,10 @@ class Numerics:
     dt_max: float | None = None         # s, optional hard cap on the time step
     cg_tol: float = 1e-6                # relative residual ||b - A p|| / ||b|| of the pressure solve
     cg_max_iter: int = 2000             # iteration cap; a solve that reaches it raises PressureSolveError
+    cg_preconditioner: str = "jacobi"   # "jacobi" (A's diagonal) or "multilevel" (taisph.multilevel: additive
+    #                                     aggregation over the neighbour grid's cells and their blocks)
+    pressure_guess: str = "previous"    # CG's initial guess: "previous" (p^n, warm start), "extrapolated"
+    #                                     (p^n + dt_n/dt_{n-1} (p^n - p^{n-1})) or "zero" (cold start)
     free_surface: str = "density"       # free-surface detector: "density" (Eq. 20) or "divergence" (div r, Lee 2008)
     free_surface_ratio: float = 0.99    # Eq. (20): rho* < ratio * rho_ref marks a free-surface (p = 0) particle
     divergence_threshold: float | None = None  # "divergence": div r below this is free surface (None: 1.5 2D, 2.4 3D)

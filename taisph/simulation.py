@@ -23,6 +23,7 @@ from .geometry import build_particles, neighbours_per_particle
 from .grid import CellGrid, PairList
 from .integrator import Integrator, time_step
 from .kernels import SUPPORT
+from .multilevel import MultilevelPreconditioner
 from .operators import Operators
 from .particles import Particles
 from .pressure import PressureSolver
@@ -116,6 +117,8 @@ class Simulation:
                                   wall_wet=num.wall_wet, dx=scene.dx, free_surface=num.free_surface,
                                   divergence_threshold=scene.divergence_threshold,
                                   predictor_fraction=PREDICTOR_FRACTION[num.predictor])
+        if num.cg_preconditioner == "multilevel":
+            self.ppe.multilevel = MultilevelPreconditioner(self.ppe, self.grid)
         self.integ = Integrator(pt, self.gravity, num.position_update)
         self.probes = ProbeSampler(pt, self.grid, scene.probes, h=self.h, gravity=self.gravity, mass=data.mass)
         self.forces = ForceSampler(pt, scene, data, h=self.h, mass=data.mass, rho0=scene.material.rho0)
@@ -128,6 +131,7 @@ class Simulation:
         self.step_count = 0
         self.resumed_snapshot_every: float | None = None  # the interval of the run file resumed from
         self._u_max = 0.0
+        self._dt_last = 0.0  # the last step's dt: 0 until a step has been solved (no p^{n-1} to extrapolate from)
         self.samples = {"probes": np.zeros(0), "wet": np.zeros(0), "gauges": np.zeros(0), "forces": np.zeros(0)}
         self.last_stats: dict = {}
 
@@ -177,6 +181,11 @@ class Simulation:
             l_fallbacks = int(ops.fallbacks[None])
         ti.sync()
         c4 = _time.perf_counter()
+        guess = self.scene.numerics.pressure_guess
+        if guess == "zero":
+            self.particles.p.fill(0.0)
+        elif guess == "extrapolated":
+            ppe.extrapolate_guess(dt / self._dt_last if self._dt_last else 0.0, int(self._dt_last > 0))
         ppe.assemble(self.pairs, dt)
         info = ppe.solve(self.pairs)
         anchored = 0
@@ -221,6 +230,7 @@ class Simulation:
         c6 = _time.perf_counter()
         self.t = t + dt
         self.step_count = k
+        self._dt_last = dt
         self.last_stats = dict(
             step=k, t=self.t, dt=dt, cg_iters=info.iterations, cg_residual=info.residual,
             n_unknown=info.unknowns, max_speed=self._u_max, L_fallbacks=l_fallbacks,

@@ -54,3 +54,56 @@ def test_a_solve_that_cannot_converge_raises_with_step_and_residual():
         sim.step()
     msg = str(e.value)
     assert e.value.step == 1 and "residual" in msg and "iterations=2" in msg
+
+
+def test_every_initial_guess_reaches_the_same_pressure_and_warm_starts_need_fewer_iterations():
+    """Numerics.pressure_guess changes where CG starts, not what it converges to: 40 steps of still water from
+    each guess end within a few times the CG tolerance of each other, and starting from p^n (the default)
+    takes fewer iterations than starting from zero (920 against 989 over these first 40 steps, while the
+    pressure still settles; 48 against 93 per step over 2 s at dx = 0.02 m, docs/performance.md)."""
+    p, iters = {}, {}
+    for guess in ("previous", "extrapolated", "zero"):
+        sim = Simulation(scenes.hydrostatic(dim=2, dx=0.08, t_end=1.0, pressure_guess=guess))
+        iters[guess] = sum(sim.step()["cg_iters"] for _ in range(40))
+        p[guess] = sim.particles.get_by_pid("p")
+    scale = 1000.0 * 9.81 * 0.8
+    for guess in ("extrapolated", "zero"):
+        assert np.abs(p[guess] - p["previous"]).max() < 1e-4 * scale
+    assert iters["previous"] < iters["zero"]
+
+
+def test_multilevel_preconditioner_is_symmetric_positive_definite_and_cg_with_it_matches_dense_solve(tol):
+    sim = jittered_sim("corrected", cg_preconditioner="multilevel")
+    sim.step()
+    A, b, p_cg = assembled_matrix(sim)
+    ppe, ml = sim.ppe, sim.ppe.multilevel
+    assert ml.levels >= 3
+    idx = np.nonzero(sim.particles.get("unknown") == 1)[0]
+    M = np.zeros((len(idx), len(idx)))
+    unit = np.zeros(sim.particles.capacity, dtype=ppe.r.to_numpy().dtype)
+    for c, i in enumerate(idx):  # M^-1 column by column, as CG applies it
+        unit[:] = 0
+        unit[i] = 1
+        ppe.r.from_numpy(unit)
+        ml.apply(ppe.r, ppe.z)
+        M[:, c] = ppe.z.to_numpy()[idx]
+    assert np.abs(M - M.T).max() <= 10 * tol * np.abs(M).max()
+    assert np.linalg.eigvalsh(0.5 * (M + M.T)).min() > 0
+    jacobi = np.diag(1 / np.diag(A))
+    assert np.abs(M - jacobi).max() > 0.1 * np.abs(jacobi).max()  # the coarse levels are there
+    p_np = np.linalg.solve(A, b)
+    limit = 1e-8 if tol < 1e-6 else 1e-3
+    assert np.linalg.norm(p_cg - p_np) / np.linalg.norm(p_np) < limit
+    assert sim.last_stats["cg_residual"] <= 1e-12
+
+
+def test_multilevel_preconditioner_cuts_cg_iterations_in_still_water():
+    """2D still water, 2,038 particles, the first five steps (cold, then warm-started): measured 94 -> 59
+    iterations per step (3D, 55k particles: 100 -> 62), the same pressure within the CG tolerance."""
+    iters, p = {}, {}
+    for pc in ("jacobi", "multilevel"):
+        sim = Simulation(scenes.hydrostatic(dim=2, dx=0.02, t_end=1.0, cg_preconditioner=pc))
+        iters[pc] = sum(sim.step()["cg_iters"] for _ in range(5))
+        p[pc] = sim.particles.get_by_pid("p")
+    assert iters["multilevel"] < 0.75 * iters["jacobi"]
+    assert np.abs(p["multilevel"] - p["jacobi"]).max() < 1e-4 * 1000.0 * 9.81 * 0.8

@@ -120,9 +120,10 @@ def test_a_run_that_goes_wrong_mid_run_keeps_its_checkpoints_and_resumes(tmp_pat
 def test_a_solve_that_stops_making_progress_stops_before_the_cap(tmp_path, monkeypatch):
     """The stagnation rule: a solve whose best residual has not fallen by 10 % within STAGNATION_WINDOW
     iterations stops as stagnated, before the iteration cap, and the error names the unknown with the largest
-    residual. (With a window of 5 iterations and an unreachable tolerance the small tank shows it at once.)"""
+    residual. (With a window of 5 iterations and a tolerance Jacobi-preconditioned CG cannot reach in f64 the
+    small tank shows it at once; the multilevel preconditioner reaches it.)"""
     monkeypatch.setattr(pressure, "STAGNATION_WINDOW", 5)
-    sim = Simulation(small_tank(cg_tol=1e-14, t_end=1.0))
+    sim = Simulation(small_tank(cg_tol=1e-14, t_end=1.0, cg_preconditioner="jacobi"))
     with pytest.raises(PressureSolveError, match=r"did not converge \(stagnation\) at step \d+") as e:
         sim.run(out=tmp_path / "stag.h5")
     assert e.value.where["iterations"] < sim.scene.numerics.cg_max_iter

@@ -50,6 +50,7 @@ def test_bad_scene_raises_a_clear_value_error(bad, match):
     (lambda: Numerics(cg_tol=0.0), "cg_tol"),
     (lambda: Numerics(pressure_gradient="sym"), "pressure_gradient='sym' is not known"),
     (lambda: Numerics(wall_rows="mirror"), "wall_rows"),
+    (lambda: Numerics(pressure_guess="last"), "pressure_guess=.last. is not known: choose one of previous"),
     (lambda: Numerics(shifting=-1), "shifting"),
     (lambda: PressureProbe("bed probe", (0, 0)), "plain identifier"),
     (lambda: FluidBlock((0, float("nan")), (1, 1)), "non-finite"),

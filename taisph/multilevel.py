@@ -1,0 +1,111 @@
+"""Additive multilevel preconditioner for the PPE's conjugate gradient (`Numerics.cg_preconditioner =
+"multilevel"`).
+
+    z = D^-1 r + sum_l P_l (diag(P_l^T A P_l))^-1 P_l^T r
+
+D is A's diagonal (the Jacobi part); P_l is piecewise-constant aggregation onto the blocks of level l: level 0
+is the neighbour grid's cells (2h + skin wide, about 10 particles in 2D and 30 in 3D), level l the blocks of
+2^l x 2^l (x 2^l) cells, up to the level with at most two blocks along every axis. This is the BPX form of
+multigrid (Bramble, Pasciak & Xu 1990) with aggregation and one diagonal per block, so it needs no coarse solve:
+each application is one pass over the cells, one over each coarser level's blocks and one over the particles,
+with no pair loop. Every term is symmetric and D^-1 is positive definite, so M^-1 is symmetric positive definite
+and CG stays CG. Jacobi's iteration count grows like the number of particles along an axis; this one's grows
+about like its square root (docs/performance.md has the counts).
+
+The coarse diagonals diag(P_l^T A P_l)_B = sum_{i in B} (A_ii + sum_{j in B, j != i} A_ij) are computed once per
+step after the PPE is assembled, from the same pair coefficients every CG iteration uses.
+"""
+import numpy as np
+import taichi as ti
+
+
+@ti.data_oriented
+class MultilevelPreconditioner:
+    def __init__(self, solver, grid):
+        self.ppe, self.grid, self.pt = solver, grid, solver.pt
+        self.dim = grid.dim
+        nc = np.asarray(grid.ncell, int)
+        dims, offsets, size = [], [], 0
+        lvl = 0
+        while True:
+            n_l = -(-nc // (1 << lvl))  # ceil(nc / 2^l)
+            dims.append(tuple(int(v) for v in n_l))
+            offsets.append(size)
+            size += int(np.prod(n_l))
+            if n_l.max() <= 2:
+                break
+            lvl += 1
+        self.levels = len(dims)
+        self.dims, self.offsets, self.size = dims, offsets, size
+        self.sizes = [int(np.prod(d)) for d in dims]
+        self.dg = ti.field(float, shape=size)  # coarse diagonals, level after level
+        self.rs = ti.field(float, shape=size)  # restricted residual
+        self._nc = ti.Vector(list(int(c) for c in nc))
+
+    @ti.func
+    def decode(self, k):
+        """Cell coordinates of the grid's linear cell index k (axis 0 fastest, as CellGrid.linear)."""
+        c = ti.Vector.zero(ti.i32, self.dim)
+        q = k
+        for a in ti.static(range(self.dim)):
+            c[a] = q % self._nc[a]
+            q //= self._nc[a]
+        return c
+
+    @ti.func
+    def index(self, c, lvl: ti.template()):
+        """Storage index of the level-`lvl` block holding cell coordinates c."""
+        dims = ti.static(self.dims[lvl])
+        idx = c[self.dim - 1] >> lvl
+        for a in ti.static(range(self.dim - 2, -1, -1)):
+            idx = idx * dims[a] + (c[a] >> lvl)
+        return ti.static(self.offsets[lvl]) + idx
+
+    @ti.kernel
+    def setup(self, pairs: ti.template()):
+        """Coarse diagonals of every level from the assembled PPE (A_ii = diag_i, A_ij = -c_ij)."""
+        for o in range(self.size):
+            self.dg[o] = 0.0
+        for i in range(self.pt.n[None]):
+            if self.pt.unknown[i]:
+                c = self.decode(self.grid.cell_of[i])
+                v = ti.Vector([self.ppe.diag[i]] * self.levels)
+                for k in range(pairs.start[i], pairs.start[i + 1]):
+                    j = pairs.j[k]
+                    if self.pt.unknown[j]:
+                        cj = self.decode(self.grid.cell_of[j])
+                        for lvl in ti.static(range(self.levels)):
+                            if ((c >> lvl) == (cj >> lvl)).all():
+                                v[lvl] -= self.ppe.coef[k]
+                for lvl in ti.static(range(self.levels)):
+                    ti.atomic_add(self.dg[self.index(c, lvl)], v[lvl])
+
+    @ti.kernel
+    def apply(self, r: ti.template(), z: ti.template()) -> float:
+        """z = M^-1 r over the unknowns (0 elsewhere); returns r.z."""
+        for o in range(ti.static(self.sizes[0]), self.size):
+            self.rs[o] = 0.0
+        for k in range(self.grid.total):  # each cell's sum over its members, added to its blocks above
+            s = 0.0
+            for m in range(self.grid.start[k], self.grid.start[k + 1]):
+                i = self.grid.members[m]
+                if self.pt.unknown[i]:
+                    s += r[i]
+            self.rs[k] = s
+            if s != 0.0:
+                c = self.decode(k)
+                for lvl in ti.static(range(1, self.levels)):
+                    ti.atomic_add(self.rs[self.index(c, lvl)], s)
+        rz = 0.0
+        for i in range(self.pt.n[None]):
+            zi = 0.0
+            if self.pt.unknown[i]:
+                zi = r[i] / self.ppe.diag[i]
+                c = self.decode(self.grid.cell_of[i])
+                for lvl in ti.static(range(self.levels)):
+                    o = self.index(c, lvl)
+                    if self.dg[o] > 0.0:
+                        zi += self.rs[o] / self.dg[o]
+            z[i] = zi
+            rz += r[i] * zi
+        return rz
