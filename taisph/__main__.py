@@ -52,7 +52,7 @@ def _bench(args):
     from .bench import main
 
     init(arch=args.arch, fp64={"auto": None, "f64": True, "f32": False}[args.precision], quiet=args.json)
-    main(sizes=args.sizes, steps=args.steps, as_json=args.json)
+    main(sizes=args.sizes, steps=args.steps, as_json=args.json, preconditioners=args.preconditioner)
     return 0
 
 
@@ -100,6 +100,8 @@ def main(argv=None) -> int:
     b.add_argument("--json", action="store_true", help="one JSON object per case")
     b.add_argument("--sizes", type=int, nargs="+", default=[50_000, 231_000])
     b.add_argument("--steps", type=int, default=10)
+    b.add_argument("--preconditioner", nargs="+", choices=("jacobi", "multilevel"), default=["jacobi"],
+                   help="CG preconditioners to time, each at every size, in this one run")
     b.add_argument("--arch", choices=("auto", "cpu", "cuda"), default="auto")
     b.add_argument("--precision", choices=("auto", "f64", "f32"), default="auto")
     b.set_defaults(func=_bench)

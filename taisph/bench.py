@@ -1,7 +1,7 @@
 """Benchmark (not a test): ms per step split into neighbour search, operators and pressure solve, particle-steps
 per second, CG iterations, and a CG iteration's time against the time to stream its bytes through memory.
 
-    python -m taisph bench [--json] [--sizes 50000 231000] [--steps 10]
+    python -m taisph bench [--json] [--sizes 50000 231000] [--steps 10] [--preconditioner jacobi multilevel]
 """
 from __future__ import annotations
 
@@ -34,14 +34,39 @@ def memory_copy_bandwidth(mbytes: int = 256, repeats: int = 5) -> float:
     return 2 * a.nbytes / best
 
 
-def bench_scene(n_target: int, dim: int = 3):
+def bench_scene(n_target: int, dim: int = 3, **numerics):
     """A 3D hydrostatic tank (1.0 x 0.5 m, 0.8 m deep) whose particle count is close to n_target."""
     def make(dx):
-        return scenes.hydrostatic(dim=dim, dx=dx, depth=0.8, length=1.0, width=0.5, freeboard=0.1)
+        return scenes.hydrostatic(dim=dim, dx=dx, depth=0.8, length=1.0, width=0.5, freeboard=0.1, **numerics)
     candidates = [0.1 * 0.995 ** k for k in range(700)]
     dx = min(candidates, key=lambda d: abs(estimate_particle_count(make(d)) - n_target))
     n = build_particles(make(dx)).n  # the estimate ignores the open top: correct it once
     return make(dx * (n / n_target) ** (1.0 / dim))
+
+
+def field_bytes(obj) -> int:
+    """Bytes of the Taichi fields held directly by `obj` (and by the dict of them it may keep)."""
+    import taichi as ti
+    from taichi.lang.util import to_numpy_type
+
+    total = 0
+    items = list(vars(obj).values())
+    items += [v for d in items if isinstance(d, dict) for v in d.values()]
+    for f in items:
+        if isinstance(f, ti.Field):
+            comps = f.n * f.m if isinstance(f, ti.MatrixField) else 1
+            total += int(np.prod(f.shape)) * comps * to_numpy_type(f.dtype)().itemsize
+    return total
+
+
+def memory_breakdown(sim) -> dict:
+    """Bytes per particle of every per-particle and per-pair field a Simulation allocates, by owner."""
+    parts = dict(particles=field_bytes(sim.particles), candidate_list=field_bytes(sim.candidates),
+                 pair_list=field_bytes(sim.pairs), pressure_solver=field_bytes(sim.ppe),
+                 grid=field_bytes(sim.grid), operators=field_bytes(sim.ops))
+    per = {k: v / sim.n for k, v in parts.items()}
+    per["total"] = sum(per.values())
+    return per
 
 
 def cg_iteration_bytes(n: int, pairs: int, fb: int) -> int:
@@ -52,11 +77,11 @@ def cg_iteration_bytes(n: int, pairs: int, fb: int) -> int:
     return pairs * per_pair + n * per_particle
 
 
-def run_case(n_target: int, steps: int, warmup: int = 2) -> dict:
+def run_case(n_target: int, steps: int, warmup: int = 2, preconditioner: str = "jacobi") -> dict:
     from .simulation import Simulation
 
     backend = ensure_init()
-    sc = bench_scene(n_target)
+    sc = bench_scene(n_target, cg_preconditioner=preconditioner)
     sim = Simulation(sc)
     for _ in range(warmup):  # compile every kernel
         sim.step()
@@ -65,17 +90,22 @@ def run_case(n_target: int, steps: int, warmup: int = 2) -> dict:
     ppe = sim.ppe
     k = 10
     t0 = time.perf_counter()
+    ml = ppe.multilevel
     for _ in range(k):
         ppe._matvec_dot(sim.pairs)
         ppe._update(0.0)
+        if ml is not None:
+            ml.apply(ppe.r, ppe.z)
         ppe._direction(0.0)
     import taichi as ti
     ti.sync()
     t_iter = (time.perf_counter() - t0) / k
     fb = FLOAT_BYTES[backend.precision]
     nbytes = cg_iteration_bytes(sim.n, sim.pairs.n_pairs, fb)
+    if ml is not None:  # the multilevel apply reads r, diag, unknown, cell_of and members, writes z
+        nbytes += sim.n * (3 * fb + 3 * 4)
     return dict(
-        case=f"hydrostatic3d_{sim.n // 1000}k", n_particles=sim.n, n_fluid=sim.data.n_fluid, dx=sc.dx,
+        case=f"hydrostatic3d_{sim.n // 1000}k_{preconditioner}", preconditioner=preconditioner, n_particles=sim.n, n_fluid=sim.data.n_fluid, dx=sc.dx,
         steps=steps, wall_s=wall, ms_per_step=1e3 * wall / steps,
         ms_neighbour=1e3 * statistics.mean(r["wall_neighbour"] for r in rows),
         ms_operators=1e3 * statistics.mean(r["wall_operators"] for r in rows),
@@ -86,20 +116,23 @@ def run_case(n_target: int, steps: int, warmup: int = 2) -> dict:
         pairs_per_particle=sim.pairs.n_pairs / sim.n,
         cg_iter_ms=1e3 * t_iter, cg_iter_bytes=nbytes,
         peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        field_bytes_per_particle=memory_breakdown(sim),
         arch=backend.arch, precision=backend.precision,
     )
 
 
-def main(sizes=(50_000, 231_000), steps: int = 10, as_json: bool = False) -> list[dict]:
+def main(sizes=(50_000, 231_000), steps: int = 10, as_json: bool = False,
+         preconditioners=("jacobi",)) -> list[dict]:
     backend = ensure_init()
     bw = memory_copy_bandwidth()
     out = []
-    for n in sizes:
-        r = run_case(int(n), steps)
+    for n, pc in [(n, pc) for n in sizes for pc in preconditioners]:
+        r = run_case(int(n), steps, preconditioner=pc)
         r["copy_bandwidth_gb_s"] = bw / 1e9
         r["cg_iter_vs_stream"] = r["cg_iter_ms"] / 1e3 / (r["cg_iter_bytes"] / bw)
         r["machine"] = f"{platform.machine()} {platform.processor() or ''} {platform.node()}".strip()
         out.append(r)
+        fields = r["field_bytes_per_particle"]
         if as_json:
             print(json.dumps(r), flush=True)
         else:
@@ -109,7 +142,10 @@ def main(sizes=(50_000, 231_000), steps: int = 10, as_json: bool = False) -> lis
                   f"{r['ms_operators']:.1f} + pressure {r['ms_pressure']:.1f} (PPE share {r['ppe_share']:.0%}, "
                   f"{r['cg_iters_mean']:.0f} CG iterations)\n"
                   f"  {r['particle_steps_per_s']:.3g} particle-steps/s; {r['pairs_per_particle']:.1f} pairs/particle;"
-                  f" peak RSS {r['peak_rss_mb']:.0f} MB\n"
+                  f" peak RSS {r['peak_rss_mb']:.0f} MB ({r['peak_rss_mb'] * 2 ** 20 / r['n_particles'] / 1e3:.2f} kB"
+                  f" per particle)\n"
+                  f"  fields {fields['total']:.0f} B per particle: "
+                  + ", ".join(f"{k.replace('_', ' ')} {v:.0f}" for k, v in fields.items() if k != "total") + "\n"
                   f"  CG iteration {r['cg_iter_ms']:.2f} ms for {r['cg_iter_bytes'] / 1e6:.1f} MB = "
                   f"{r['cg_iter_vs_stream']:.2f}x the streaming time at {r['copy_bandwidth_gb_s']:.1f} GB/s copy "
                   f"bandwidth", flush=True)

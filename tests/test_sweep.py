@@ -1,0 +1,97 @@
+"""The speed-against-accuracy sweep (issue 7): its Pareto front, its CSV and charts, its per-run processes, and
+f32 against f64 on one small scene (on the GPU under TAISPH_ARCH=cuda: GPU-f32 against CPU-f64)."""
+import json
+import math
+import os
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import taisph
+from taisph import sweep as S
+
+RHO_G_D = 1000.0 * 9.81 * 0.8
+
+
+def test_pareto_front_keeps_exactly_the_points_nothing_beats_in_both_cost_and_error():
+    cost = [1.0, 2.0, 3.0, 4.0, 2.5, 5.0, np.nan, 0.5]
+    error = [0.5, 0.2, 0.3, 0.05, 0.2, 0.05, 0.01, np.nan]
+    # 0 (cheapest finite), 1, 3 (lowest error); 2 is beaten by 1, 4 ties 1's error at more cost, 5 ties 3's
+    # error at more cost; NaNs are never on the front
+    assert S.pareto_front(cost, error).tolist() == [0, 1, 3]
+    assert S.pareto_front([], []).tolist() == []
+
+
+def _row(case, res, variant, wall, error, status="ok"):
+    return dict(case=case, resolution=res, variant=variant, status=status, error=error, t_reached=1.0, t_end=1.0,
+                particles=1000 * res, steps=10, wall_s=wall, wall_total_s=wall + 5, particle_steps_per_s=1e5,
+                cg_iters_mean=30.0, ppe_share=0.5, peak_rss_mb=200.0, arch="cpu", precision="f64", threads=2,
+                machine="test")
+
+
+def test_csv_round_trip_and_charts(tmp_path):
+    pytest.importorskip("matplotlib")
+    rows = [_row("hydrostatic", r, v, w, e) for r, v, w, e in
+            [(1, "corrected", 1.0, 0.05), (2, "corrected", 3.0, 0.02), (2, "f32", 2.0, 0.021)]]
+    rows.append(_row("dam_break", 10, "standard", 4.0, math.nan, status="ParticleEscapeError"))
+    S.write_csv(tmp_path / "s.csv", rows)
+    back = S.read_csv(tmp_path / "s.csv")
+    assert [r["variant"] for r in back] == ["corrected", "corrected", "f32", "standard"]
+    assert back[1]["wall_s"] == 3.0 and back[0]["error"] == 0.05 and math.isnan(back[3]["error"])
+    S.chart(back, tmp_path / "c.png", "title")
+    S.iterations_chart(back, tmp_path / "i.png", "title")
+    for name in ("c.png", "i.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+
+
+def test_sweep_refuses_unknown_cases_and_variants(tmp_path):
+    with pytest.raises(ValueError, match="case 'beach' is not known"):
+        S.sweep(tmp_path, cases=("beach",))
+    with pytest.raises(ValueError, match="variant 'f16' is not known"):
+        S.sweep(tmp_path, variants=("f16",))
+
+
+def _child(case, res, variant, out, arch=None):
+    env = dict(os.environ)
+    if arch:
+        env["TAISPH_ARCH"] = arch
+    cmd = [sys.executable, "-m", "taisph.sweep", "run", case, str(res), variant, str(out)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return json.loads([ln for ln in proc.stdout.splitlines() if ln.startswith("{")][-1])
+
+
+def test_f32_agrees_with_cpu_f64_on_still_water(tmp_path):
+    """Still water, 2D, dx = 0.08 m, 2 s, each precision in its own process (the sweep's own runner). Stated
+    tolerance: pressures within 1e-3 rho g d and positions within 1e-3 dx of the CPU-f64 run (measured on the
+    CPU: 7.5e-5 rho g d and 7e-6 dx; the CG tolerance is 1e-6)."""
+    ref = _child("hydrostatic", 0.08, "corrected", tmp_path, arch="cpu")
+    low = _child("hydrostatic", 0.08, "f32", tmp_path)  # the suite's arch: CUDA under TAISPH_ARCH=cuda
+    assert (ref["precision"], low["precision"]) == ("f64", "f32")
+    assert ref["status"] == low["status"] == "ok" and ref["steps"] == low["steps"]
+    a, b = taisph.read_run(ref["run_file"]), taisph.read_run(low["run_file"])
+    assert np.abs(a.final["p"] - b.final["p"]).max() < 1e-3 * RHO_G_D
+    assert np.abs(a.final["x"] - b.final["x"]).max() < 1e-3 * 0.08
+    assert np.abs(a.probes["bed"] - b.probes["bed"]).max() < 1e-3 * RHO_G_D
+    assert S.hydrostatic_error(a) == pytest.approx(S.hydrostatic_error(b), rel=1e-2)
+    assert ref["particles"] == low["particles"] > 100 and ref["peak_rss_mb"] > 0
+
+
+@pytest.mark.slow
+def test_quick_sweep_writes_every_output(tmp_path):
+    """`python demos/speed_vs_accuracy.py --quick` (about a minute): CSV, both charts and the summary, with the
+    dam break's front error against Martin & Moyce under 10 %."""
+    demo = pathlib.Path(__file__).parents[1] / "demos" / "speed_vs_accuracy.py"
+    proc = subprocess.run([sys.executable, str(demo), "--quick", "--out", str(tmp_path)], capture_output=True,
+                          text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = S.read_csv(tmp_path / "sweep.csv")
+    assert {r["case"] for r in rows} == {"hydrostatic", "dam_break"}
+    assert all(r["status"] == "ok" and r["wall_s"] > 0 and r["particle_steps_per_s"] > 0 for r in rows)
+    dam = [r for r in rows if r["case"] == "dam_break"]
+    assert all(0 < r["error"] < 0.1 for r in dam)
+    for name in ("speed_vs_accuracy.png", "cg_iterations.png", "summary.md"):
+        assert (tmp_path / name).stat().st_size > 1000
