@@ -1,12 +1,12 @@
 """The `wave_flume` scene against linear wave theory (tests/data/target_case_T1.4_h0.8_H0.125.csv: the paper's
 wave, L = 2.879 m): height one wavelength from the paddle, wavelength, period, reflection of each absorber.
 
-The default suite runs one coarse 2D flume (dx = 0.04 m, H/dx = 3.1, about a minute). At that resolution the
-wave loses more height on its way than the issue's 5 % allows (docs/stability.md item 12 and the H/dx study in
-docs/performance.md), so the coarse test holds the period and the reflection to the issue's bounds, the
-wavelength to 3 % and the height to a band around the figure measured at that resolution (a regression guard).
-The slow tests hold the wavelength, period and reflection bounds at H/dx = 5, the slope against the damping
-zone, and 3D against 2D; the 5 % height bound is a strict xfail: it is not met.
+The default suite runs one coarse 2D flume (dx = 0.04 m, H/dx = 3.1, about a minute): the height one
+wavelength out within the issue's 5 %, the period exact, the wavelength within 3 % over its short window.
+The slow tests hold the height, wavelength, period and reflection bounds at H/dx = 5, the slope against the
+damping zone, and 3D against 2D. The heights were 7-9 % low until the wave scenes solved the pressure half a
+step ahead (Numerics.predictor = "half", docs/stability.md item 17); the paper's full-step predictor is kept
+as a strict xfail below.
 """
 import math
 
@@ -82,7 +82,8 @@ def test_flume_warns_when_given_numerics_turn_the_stabiliser_off():
     with pytest.warns(UserWarning, match="artificial_viscosity = 0"):
         sc = scenes.wave_flume(numerics=Numerics())
     assert sc.nu_artificial == 0
-    assert scenes.wave_flume().nu_artificial == pytest.approx(0.01 * 1.3 * 0.04 * math.sqrt(9.81 * 0.8))
+    assert scenes.wave_flume().nu_artificial == pytest.approx(0.02 * 1.3 * 0.04 * math.sqrt(9.81 * 0.8))
+    assert scenes.wave_flume().numerics.predictor == "half"
 
 
 # -- runs ------------------------------------------------------------------------------------------------------
@@ -91,13 +92,13 @@ def test_coarse_flume_period_wavelength_and_height(tmp_path):
     after the ramped wave front has passed, one at the farthest gauge. The wave reflected at the far end is back
     at full height only from 13.9 s, so reflection is a slow test."""
     s = run_flume(tmp_path, dx=0.04, t_end=10.8)
+    print({k: s[k] for k in ("H1_L1", "H_L1_error", "L_error", "period_error", "decay_percent_per_m")})
     assert abs(s["period_error"]) < 0.01                # the paddle's period, to the zero-crossing accuracy
-    assert abs(s["L_error"]) < 0.03                     # +1.9 % measured to 14 s; the 2 % bound: slow tests
+    assert abs(s["L_error"]) < 0.03                     # +1.5 % measured to 14 s; the 2 % bound: slow tests
     assert math.isnan(s["reflection"])                  # too short to measure it, and it says so
-    # A regression guard, not the issue's bound: the first harmonic one wavelength out is 8.3 % low at this
-    # resolution (measured to 14 s) and 7.7-8.7 % at H/dx = 5-6.25, so the 5 % bound is not met (slow test).
-    assert -0.12 < s["H1_L1"] / s["H_target"] - 1 < 0.05
-    assert s["decay_percent_per_m"] < 0
+    assert abs(s["H1_L1"] / s["H_target"] - 1) < 0.05   # the issue's bound (-3.9 % measured to 14 s)
+    assert abs(s["H_L1_error"]) < 0.05
+    assert abs(s["decay_percent_per_m"]) < 1.0          # % of H per m along the flume
 
 
 @pytest.fixture(scope="module")
@@ -114,10 +115,18 @@ def test_flume_wavelength_and_period_at_h_over_dx_5(flume_h_over_dx_5):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="the wave one wavelength out is 7-9 % low at H/dx = 3-6.25, not within "
-                                       "5 % (README, wave flume; cause not found)")
 def test_flume_height_within_5_percent_at_h_over_dx_5(flume_h_over_dx_5):
+    """H1 -4.2 %, H -3.7 % measured (to 14 s)."""
+    assert abs(flume_h_over_dx_5["H1_L1"] / flume_h_over_dx_5["H_target"] - 1) < 0.05
     assert abs(flume_h_over_dx_5["H_L1_error"]) < 0.05
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="the paper's full-step predictor damps the wave by about (pi/2) omega dt "
+                                       "per period: 8.3 % low at L1 (docs/stability.md item 17)")
+def test_flume_height_within_5_percent_with_the_full_step_predictor(tmp_path):
+    s = run_flume(tmp_path, dx=0.04, t_end=14.0, predictor="full", artificial_viscosity=0.01)
+    assert abs(s["H1_L1"] / s["H_target"] - 1) < 0.05
 
 
 @pytest.mark.slow
