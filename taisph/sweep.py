@@ -40,8 +40,9 @@ RESOLUTIONS = {
     "wave_flume": (0.1, 0.08, 0.8 / 12, 0.05),
 }
 QUICK_RESOLUTIONS = {"hydrostatic": (0.08, 0.05), "dam_break": (10,), "wave_flume": ()}
-# Method choices, each one change from the default ("corrected": corrected kernel gradient, f64, CG tolerance
-# 1e-6, shifting A = 4, warm start from p^n).
+# Method choices, each one change from the scene's default ("corrected": corrected kernel gradient, f64, CG
+# tolerance 1e-6, shifting A = 4, warm start from p^n, Jacobi; the predictor the scene's own). A variant that
+# is the scene's default already is skipped.
 VARIANTS = {
     "corrected": {},
     "standard": {"variant": "standard"},
@@ -53,6 +54,8 @@ VARIANTS = {
     "cold start": {"pressure_guess": "zero"},
     "extrapolated": {"pressure_guess": "extrapolated"},
     "multilevel": {"cg_preconditioner": "multilevel"},
+    "full predictor": {"predictor": "full"},   # the paper's (the wave flume defaults to "half")
+    "half predictor": {"predictor": "half"},   # the wave flume's (the other scenes default to "full")
 }
 QUICK_VARIANTS = ("corrected", "f32")
 COLUMNS = ("case", "resolution", "variant", "status", "error", "t_reached", "t_end", "particles", "steps",
@@ -69,6 +72,13 @@ def _scene(case: str, res: float, numerics: dict):
     if case == "wave_flume":
         return scenes.wave_flume(dim=2, dx=res, t_end=14.0, **numerics)
     raise ValueError(f"case {case!r} is not known: choose one of {', '.join(RESOLUTIONS)}")
+
+
+def _is_default(case: str, res: float, variant: str) -> bool:
+    """Whether a variant other than "corrected" changes nothing in this case's scene."""
+    if variant == "corrected" or "precision" in VARIANTS[variant]:
+        return False
+    return _scene(case, res, VARIANTS[variant]).numerics == _scene(case, res, {}).numerics
 
 
 def run_one(case: str, res: float, variant: str, out_dir, threads: int | None = None) -> dict:
@@ -194,6 +204,8 @@ def sweep(out, *, cases=tuple(RESOLUTIONS), variants=tuple(VARIANTS), resolution
     for case in cases:
         for res in resolutions[case]:
             for variant in variants:
+                if _is_default(case, res, variant):
+                    continue
                 cmd = [sys.executable, "-m", "taisph.sweep", "run", case, repr(res), variant, str(out / "runs")]
                 if threads:
                     cmd += ["--threads", str(threads)]

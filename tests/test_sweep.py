@@ -54,6 +54,12 @@ def test_sweep_refuses_unknown_cases_and_variants(tmp_path):
         S.sweep(tmp_path, variants=("f16",))
 
 
+def test_a_variant_that_is_the_scene_default_is_skipped():
+    assert S._is_default("wave_flume", 0.1, "half predictor") and S._is_default("hydrostatic", 0.08, "full predictor")
+    assert not S._is_default("wave_flume", 0.1, "full predictor")
+    assert not S._is_default("dam_break", 10, "f32") and not S._is_default("dam_break", 10, "corrected")
+
+
 def _child(case, res, variant, out, arch=None):
     env = dict(os.environ)
     if arch:
