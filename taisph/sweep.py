@@ -271,28 +271,39 @@ def chart(rows, path, title: str = ""):
 
     cases = [c for c in RESOLUTIONS if any(r["case"] == c for r in rows)]
     variants = [v for v in VARIANTS if any(r["variant"] == v for r in rows)]
-    colours = {v: plt.cm.tab10(i % 10) for i, v in enumerate(variants)}
+    colours = {v: plt.cm.tab20(i % 20) for i, v in enumerate(variants)}
     fig, axes = plt.subplots(1, len(cases), figsize=(5.2 * len(cases), 4.6), squeeze=False)
     for ax, case in zip(axes[0], cases):
         rs = [r for r in rows if r["case"] == case]
         good = [r for r in rs if r["status"] == "ok" and np.isfinite(r["error"]) and r["error"] > 0]
         top = max([r["error"] for r in good], default=1.0) * 2
+        levels = sorted({r["resolution"] for r in rs}, reverse=case != "dam_break")  # coarse to fine
+        size = {res: 14 + 22 * k for k, res in enumerate(levels)}
         for v in variants:
             g = [r for r in good if r["variant"] == v]
-            ax.scatter([r["wall_s"] for r in g], [r["error"] for r in g], color=colours[v], s=28, label=v)
+            ax.scatter([r["wall_s"] for r in g], [r["error"] for r in g], color=colours[v],
+                       s=[size[r["resolution"]] for r in g], label=v)
             bad = [r for r in rs if r["variant"] == v and r not in good]
             ax.scatter([r["wall_s"] for r in bad], [top] * len(bad), color=colours[v], marker="x", s=40)
         idx = pareto_front([r["wall_s"] for r in good], [r["error"] for r in good])
         if len(idx):
             ax.plot([good[i]["wall_s"] for i in idx], [good[i]["error"] for i in idx], "k-", lw=1, zorder=0,
                     label="Pareto front")
+            ax.scatter([good[i]["wall_s"] for i in idx], [good[i]["error"] for i in idx], s=110,
+                       facecolors="none", edgecolors="k", lw=1)
+        res_text = ", ".join(f"{r:g}" for r in levels)
+        ax.text(0.99, 0.01, f"{'a/dx' if case == 'dam_break' else 'dx (m)'}: {res_text}\n(marker size: finer)",
+                transform=ax.transAxes, ha="right", va="bottom", fontsize=7)
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("wall time of the run (s)")
         ax.set_ylabel(ERROR_LABEL[case])
         ax.set_title(case + "  (x: failed run)")
         ax.grid(True, which="both", alpha=0.3)
-    axes[0][0].legend(fontsize=7, loc="lower left")
+    legend = axes[0][0].legend(fontsize=7, loc="upper left")
+    for handle in legend.legend_handles:
+        if hasattr(handle, "set_sizes"):
+            handle.set_sizes([30])
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -300,21 +311,22 @@ def chart(rows, path, title: str = ""):
 
 
 def iterations_chart(rows, path, title: str = ""):
-    """Mean CG iterations per step against particle count, per case and variant (the default variant and the
-    starting guesses): how the solve's cost grows with resolution."""
+    """Mean CG iterations per step against particle count, per case: the default (Jacobi, warm start), the
+    other starting guesses and the multilevel preconditioner: how the solve's cost grows with resolution."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4.4))
-    for case, marker in zip(RESOLUTIONS, "osD"):
-        for v, ls in (("corrected", "-"), ("cold start", ":"), ("extrapolated", "--")):
+    for case, colour in zip(RESOLUTIONS, ("C0", "C1", "C2")):
+        for v, ls, marker in (("corrected", "-", "o"), ("cold start", ":", "s"), ("extrapolated", "--", "^"),
+                              ("multilevel", "-.", "D")):
             g = sorted((r for r in rows if r["case"] == case and r["variant"] == v and r["status"] == "ok"),
                        key=lambda r: r["particles"])
             if g:
                 ax.plot([r["particles"] for r in g], [r["cg_iters_mean"] for r in g], ls, marker=marker,
-                        label=f"{case}, {v}")
+                        color=colour, label=f"{case}, {'Jacobi, warm start' if v == 'corrected' else v}")
     ax.set_xscale("log")
     ax.set_xlabel("particles")
     ax.set_ylabel("mean CG iterations per step")
