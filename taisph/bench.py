@@ -64,6 +64,8 @@ def memory_breakdown(sim) -> dict:
     parts = dict(particles=field_bytes(sim.particles), candidate_list=field_bytes(sim.candidates),
                  pair_list=field_bytes(sim.pairs), pressure_solver=field_bytes(sim.ppe),
                  grid=field_bytes(sim.grid), operators=field_bytes(sim.ops))
+    if sim.ppe.multilevel is not None:
+        parts["multilevel"] = field_bytes(sim.ppe.multilevel)
     per = {k: v / sim.n for k, v in parts.items()}
     per["total"] = sum(per.values())
     return per

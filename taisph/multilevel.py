@@ -40,6 +40,7 @@ class MultilevelPreconditioner:
         self.sizes = [int(np.prod(d)) for d in dims]
         self.dg = ti.field(float, shape=size)  # coarse diagonals, level after level
         self.rs = ti.field(float, shape=size)  # restricted residual
+        self.coord = ti.Vector.field(self.dim, ti.i32, shape=self.pt.capacity)  # each particle's cell coordinates
         self._nc = ti.Vector(list(int(c) for c in nc))
 
     @ti.func
@@ -66,14 +67,16 @@ class MultilevelPreconditioner:
         """Coarse diagonals of every level from the assembled PPE (A_ii = diag_i, A_ij = -c_ij)."""
         for o in range(self.size):
             self.dg[o] = 0.0
+        for i in range(self.pt.n[None]):  # decoded once a step, read by every pair and every CG iteration
+            self.coord[i] = self.decode(self.grid.cell_of[i])
         for i in range(self.pt.n[None]):
             if self.pt.unknown[i]:
-                c = self.decode(self.grid.cell_of[i])
+                c = self.coord[i]
                 v = ti.Vector([self.ppe.diag[i]] * self.levels)
                 for k in range(pairs.start[i], pairs.start[i + 1]):
                     j = pairs.j[k]
                     if self.pt.unknown[j]:
-                        cj = self.decode(self.grid.cell_of[j])
+                        cj = self.coord[j]
                         for lvl in ti.static(range(self.levels)):
                             if ((c >> lvl) == (cj >> lvl)).all():
                                 v[lvl] -= self.ppe.coef[k]
@@ -101,7 +104,7 @@ class MultilevelPreconditioner:
             zi = 0.0
             if self.pt.unknown[i]:
                 zi = r[i] / self.ppe.diag[i]
-                c = self.decode(self.grid.cell_of[i])
+                c = self.coord[i]
                 for lvl in ti.static(range(self.levels)):
                     o = self.index(c, lvl)
                     if self.dg[o] > 0.0:

@@ -137,9 +137,10 @@ def test_damping_zone_reflects_under_10_percent(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=taisph.ParticleEscapeError,
-                   reason="the waves breaking at the slope's shoreline throw a particle out of the domain at 39.0 s "
-                          "(dx = 0.04 m), before the 40 s the reflection needs")
+@pytest.mark.xfail(strict=True, raises=taisph.PressureSolveError,
+                   reason="with the half-step predictor the waves breaking at the slope's shoreline cut off a "
+                          "droplet at 11.4 s and the next solve cannot converge (dx = 0.04 m); with the full "
+                          "predictor a particle was thrown out at 39.0 s, before the 40 s the reflection needs")
 def test_slope_reflects_under_10_percent(tmp_path):
     """dx = 0.04 m to 40 s: the wave needs 35 s to reach the slope's shoreline and come back at full height."""
     s = run_flume(tmp_path, dx=0.04, absorber="slope", t_end=40.0)
@@ -149,9 +150,12 @@ def test_slope_reflects_under_10_percent(tmp_path):
 @pytest.mark.slow
 def test_damping_zone_changes_the_wave_at_the_plate_by_under_2_percent_against_the_slope(tmp_path):
     """dx = 0.04 m to 14 s: the paper's 1:20 slope (22.6 m tank, 7,814 particles) against the default damping
-    zone (7.0 m, 4,150), first harmonic at the plate's position over the same four periods (8.0-13.6 s)."""
-    slope = run_flume(tmp_path / "slope", periods=4, dx=0.04, absorber="slope", t_end=14.0)
-    zone = run_flume(tmp_path / "zone", periods=4, dx=0.04, t_end=14.0)
+    zone (7.0 m, 4,150), first harmonic at the plate's position over the same four periods (8.0-13.6 s). Both
+    with the paper's full-step predictor (and viscosity 0.01), with which this was measured: with the half-step
+    predictor the slope's shoreline stops the run at 11.4 s (test above)."""
+    old = dict(predictor="full", artificial_viscosity=0.01)
+    slope = run_flume(tmp_path / "slope", periods=4, dx=0.04, absorber="slope", t_end=14.0, **old)
+    zone = run_flume(tmp_path / "zone", periods=4, dx=0.04, t_end=14.0, **old)
     h_slope, h_zone = (r["gauges"]["r0"]["first_harmonic"] for r in (slope, zone))
     assert h_zone == pytest.approx(h_slope, rel=0.02)   # -0.8 % measured
 
