@@ -107,6 +107,7 @@ def test_2d_standard_variant_meets_every_bound_for_ten_seconds():
     assert all(ok for ok, _ in b.values()), b
 
 
+@pytest.mark.slow  # about 50 s; the 3D tank's 10 s test is slow too, and the plate demo runs 3D in the default suite
 def test_3d_corrected_variant_meets_every_bound_at_coarse_resolution_for_two_seconds():
     """3D, 40 spacings deep, 8 x 8 across (10 s of it is the slow test below)."""
     rec = Record(3, "corrected", 2.0, length=0.16, width=0.16)

@@ -56,6 +56,7 @@ def test_a_solve_that_cannot_converge_raises_with_step_and_residual():
     assert e.value.step == 1 and "residual" in msg and "iterations=2" in msg
 
 
+@pytest.mark.slow  # three Simulations; the sweep's 'cold start' and 'extrapolated' rows measure the same
 def test_every_initial_guess_reaches_the_same_pressure_and_warm_starts_need_fewer_iterations():
     """Numerics.pressure_guess changes where CG starts, not what it converges to: 40 steps of still water from
     each guess end within a few times the CG tolerance of each other, and starting from p^n (the default)
@@ -97,6 +98,7 @@ def test_multilevel_preconditioner_is_symmetric_positive_definite_and_cg_with_it
     assert sim.last_stats["cg_residual"] <= 1e-12
 
 
+@pytest.mark.slow  # two 2,038-particle runs; the SPD and dense-solve test of the preconditioner stays in the default suite
 def test_multilevel_preconditioner_cuts_cg_iterations_in_still_water():
     """2D still water, 2,038 particles, the first five steps (cold, then warm-started): measured 94 -> 59
     iterations per step (3D, 55k particles: 100 -> 62), the same pressure within the CG tolerance."""

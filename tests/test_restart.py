@@ -47,6 +47,7 @@ def test_snapshot_selection_errors_are_clear(tmp_path):
         Simulation.resume(tmp_path / "none.h5")
 
 
+@pytest.mark.slow  # about 40 s; the killed-run test in the default suite also checks the resumed series against the uninterrupted one
 def test_resume_in_process_repeats_the_uninterrupted_run(tmp_path):
     sc = small_tank(t_end=0.3)
     ref = Simulation(sc).run(out=tmp_path / "ref.h5", snapshot_every=0.1, flush_every=3)

@@ -71,6 +71,7 @@ def test_middle_layer_of_a_paddle_has_no_face_and_the_bed_under_its_stroke_faces
     np.testing.assert_allclose(d.face[under], [[0.0, 0.02]], atol=1e-12)  # faces the space the paddle sweeps
 
 
+@pytest.mark.slow  # a stability regression of docs/stability.md item 11, about 15 s
 def test_still_water_stays_still_beside_a_paddle_held_off_the_lattice(backend):
     """Regression: a paddle moved by 0.3 dx and held still used to start a contact-line instability (0.4 m/s by
     3 s, docs/stability.md item 11); the no-penetration constraint then used round-off normals of its middle
