@@ -25,19 +25,13 @@ class MultilevelPreconditioner:
         self.ppe, self.grid, self.pt = solver, grid, solver.pt
         self.dim = grid.dim
         nc = np.asarray(grid.ncell, int)
-        dims, offsets, size = [], [], 0
-        lvl = 0
-        while True:
-            n_l = -(-nc // (1 << lvl))  # ceil(nc / 2^l)
-            dims.append(tuple(int(v) for v in n_l))
-            offsets.append(size)
-            size += int(np.prod(n_l))
-            if n_l.max() <= 2:
-                break
-            lvl += 1
-        self.levels = len(dims)
-        self.dims, self.offsets, self.size = dims, offsets, size
+        dims = []
+        while not dims or max(dims[-1]) > 2:
+            dims.append(tuple(int(v) for v in -(-nc // (1 << len(dims)))))  # ceil(nc / 2^l) blocks at level l
+        self.levels, self.dims = len(dims), dims
         self.sizes = [int(np.prod(d)) for d in dims]
+        self.offsets = [int(v) for v in np.cumsum([0] + self.sizes[:-1])]
+        size = self.size = sum(self.sizes)
         self.dg = ti.field(float, shape=size)  # coarse diagonals, level after level
         self.rs = ti.field(float, shape=size)  # restricted residual
         self.coord = ti.Vector.field(self.dim, ti.i32, shape=self.pt.capacity)  # each particle's cell coordinates

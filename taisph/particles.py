@@ -9,12 +9,12 @@ import taichi as ti
 
 from .geometry import ParticleData
 
-PERSISTENT = ("x", "v", "p", "p_prev", "rho_ref", "rho_open", "face", "x_rest", "kind", "pid")
+PERSISTENT = ("x", "v", "p", "rho_ref", "rho_open", "face", "x_rest", "kind", "pid")
 
 
 @ti.data_oriented
 class Particles:
-    def __init__(self, dim: int, capacity: int):
+    def __init__(self, dim: int, capacity: int, previous_pressure: bool = False):
         if capacity < 1:
             raise ValueError(f"particle capacity {capacity} must be positive")
         self.dim, self.capacity = dim, capacity
@@ -26,7 +26,9 @@ class Particles:
         self.v0 = vec()         # m/s, u^n kept during a step
         self.acc = vec()        # m/s^2, scratch acceleration (viscous, then pressure)
         self.p = scal()         # Pa, pressure (warm start of the next solve)
-        self.p_prev = scal()    # Pa, the pressure of the step before (Numerics.pressure_guess = "extrapolated")
+        # Pa, the pressure of the step before: held (and reordered) only for Numerics.pressure_guess="extrapolated"
+        self.p_prev = scal() if previous_pressure else None
+        self.persistent = PERSISTENT + (("p_prev",) if previous_pressure else ())
         self.rho = scal()       # kg/m^3, summation density rho* (Eq. 12) at r*
         self.rho_n = scal()     # kg/m^3, summation density at r^n (start of the step)
         self.rho_ref = scal()   # kg/m^3, reference density rho of Eq. (11)
@@ -39,7 +41,7 @@ class Particles:
         self.unknown = scal(ti.i32)  # 1: pressure unknown of the PPE, 0: Dirichlet p = 0 (free surface)
         self.L = ti.Matrix.field(dim, dim, float, shape=capacity)  # correction matrix of Eq. (17)
         self.n = ti.field(ti.i32, shape=())
-        self._tmp = {name: self._like(getattr(self, name)) for name in PERSISTENT}
+        self._tmp = {name: self._like(getattr(self, name)) for name in self.persistent}
 
     def _like(self, f):
         if isinstance(f, ti.MatrixField):
@@ -63,7 +65,8 @@ class Particles:
         self.x.from_numpy(padded(data.x.astype(np.float64)).astype(self._np_float()))
         self.v.from_numpy(np.zeros((self.capacity, self.dim), self._np_float()))
         self.p.from_numpy(np.zeros(self.capacity, self._np_float()))
-        self.p_prev.from_numpy(np.zeros(self.capacity, self._np_float()))
+        if self.p_prev is not None:
+            self.p_prev.from_numpy(np.zeros(self.capacity, self._np_float()))
         self.rho_ref.from_numpy(padded(data.rho_ref.astype(np.float64)).astype(self._np_float()))
         self.rho_open.from_numpy(padded(data.rho_open.astype(np.float64)).astype(self._np_float()))
         self.face.from_numpy(padded(np.asarray(data.face, np.float64)).astype(self._np_float()))
@@ -95,7 +98,7 @@ class Particles:
     # -- reordering ----------------------------------------------------------------------------------------
     def permute(self, order):
         """Reorder every persistent property so that new particle i is old particle order[i]."""
-        for name in PERSISTENT:
+        for name in self.persistent:
             self._gather(self._tmp[name], getattr(self, name), order)
             self._copy(getattr(self, name), self._tmp[name])
 

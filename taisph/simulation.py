@@ -94,7 +94,7 @@ class Simulation:
         else:
             per_cand = math.ceil(PAIR_MARGIN * neighbours_per_particle(dim, dx, self.r_list)) + 4
             per_pair = math.ceil(PAIR_MARGIN * neighbours_per_particle(dim, dx, SUPPORT * self.h)) + 4
-        self.particles = pt = Particles(dim, self.n)
+        self.particles = pt = Particles(dim, self.n, previous_pressure=num.pressure_guess == "extrapolated")
         pt.load(data)
         layers = scene.wall_layers
         lo = np.asarray(scene.tank.lo) - (layers + 1) * dx

@@ -105,7 +105,8 @@ def test_quick_sweep_writes_every_output(tmp_path):
 
 def test_memory_breakdown_counts_every_particle_field(backend):
     """bench.memory_breakdown adds up the fields' own bytes: a 2D Particles holds 7 vectors, 7 float and 3
-    integer scalars, the 2x2 correction matrix and the scratch copies of its 10 persistent properties."""
+    integer scalars, the 2x2 correction matrix and the scratch copies of its 9 persistent properties (the
+    previous pressure only with pressure_guess="extrapolated": 2 more floats)."""
     from taisph import scenes
     from taisph.bench import memory_breakdown
     from taisph.simulation import Simulation
@@ -113,8 +114,10 @@ def test_memory_breakdown_counts_every_particle_field(backend):
     fb = 8 if backend.fp64 else 4
     sim = Simulation(scenes.hydrostatic(dim=2, dx=0.08, t_end=1.0))
     per = memory_breakdown(sim)
-    own = 7 * 2 * fb + 7 * fb + 3 * 4 + 4 * fb
-    scratch = 4 * 2 * fb + 4 * fb + 2 * 4  # x, v, face, x_rest; p, p_prev, rho_ref, rho_open; kind, pid
+    own = 7 * 2 * fb + 6 * fb + 3 * 4 + 4 * fb
+    scratch = 4 * 2 * fb + 3 * fb + 2 * 4  # x, v, face, x_rest; p, rho_ref, rho_open; kind, pid
     assert per["particles"] == pytest.approx(own + scratch + 4 / sim.n)
+    extra = Simulation(scenes.hydrostatic(dim=2, dx=0.08, t_end=1.0, pressure_guess="extrapolated"))
+    assert memory_breakdown(extra)["particles"] == pytest.approx(per["particles"] + 2 * fb)
     assert per["pair_list"] > 4 * 8 and per["candidate_list"] > per["pair_list"]
     assert per["total"] == pytest.approx(sum(v for k, v in per.items() if k != "total"))
