@@ -8,7 +8,7 @@ The variant is compiled in: ``standard`` uses grad W (Shao & Lo 2003), ``correct
 
 import taichi as ti
 
-from .kernels import alpha, grad_w_cubic, w_cubic
+from .kernels import EPS_R, alpha, grad_w_cubic, w_cubic
 from .kinds import Kind
 
 
@@ -187,6 +187,39 @@ class Operators:
                 if du.norm() > 0.0:
                     self.pt.acc[i] += du / dt
                     held += 1
+        return held
+
+    @ti.kernel
+    def particle_contact(self, pairs: ti.template(), dt: float, margin: float, du: ti.template()) -> ti.i32:
+        """Two fluid centres may not come nearer than `margin`: the part of a pair's approach speed
+        -(u_i - u_j).n_ij (u = u* + dt acc, n_ij = x_ij / r_ij) that would take it from r_ij past the margin
+        within the step, max(0, approach - (r_ij - margin)/dt), is removed, half from each (momentum is kept).
+        The collision rule of MPS codes (Koshizuka et al. 1998; Lee et al. 2011), as the wall rule is for walls:
+        near-coincident particles feel neither pressure nor shifting (grad W vanishes at r = 0), so clumps
+        that once form at a free surface are not parted again. Jacobi-style through `du` (every pair read with
+        the velocities before the rule); returns the number of fluid particles so held."""
+        held = 0
+        for i in range(self.pt.n[None]):
+            d = ti.Vector.zero(float, self.dim)
+            if self.pt.kind[i] == Kind.FLUID:
+                ui = self.pt.v[i] + dt * self.pt.acc[i]
+                xi = self.pt.x[i]
+                for k in range(pairs.start[i], pairs.start[i + 1]):
+                    j = pairs.j[k]
+                    if self.pt.kind[j] == Kind.FLUID and j != i:
+                        x_ij = xi - self.pt.x[j]
+                        r = x_ij.norm()
+                        if r > EPS_R:
+                            n = x_ij / r
+                            uj = self.pt.v[j] + dt * self.pt.acc[j]
+                            excess = -(ui - uj).dot(n) - ti.max(r - margin, 0.0) / dt
+                            if excess > 0.0:
+                                d += 0.5 * excess * n
+                if d.norm() > 0.0:
+                    held += 1
+            du[i] = d
+        for i in range(self.pt.n[None]):
+            self.pt.acc[i] += du[i] / dt
         return held
 
     @ti.kernel

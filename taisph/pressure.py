@@ -25,6 +25,27 @@ import taichi as ti
 from .kernels import EPS_R, alpha, dwdr_cubic, grad_w_cubic
 from .kinds import Kind
 
+# free_surface="geometric": P = x_i + REACH dx n is tested for a particle within VOID dx (the reference of
+# stability.geometric_surface: void 1 dx, reach 1.5 dx; within 2h = 2.6 dx of i, so the pair list holds them)
+GEOMETRIC_REACH = 1.5
+GEOMETRIC_VOID = 1.0
+
+
+def _directions(dim: int) -> list:
+    """Unit vectors every 30 degrees (2D) or towards the 26 neighbours of a cube cell (3D)."""
+    if dim == 2:
+        return [(math.cos(k * math.pi / 6), math.sin(k * math.pi / 6)) for k in range(12)]
+    out = []
+    for a in (-1, 0, 1):
+        for b in (-1, 0, 1):
+            for c in (-1, 0, 1):
+                if (a, b, c) != (0, 0, 0):
+                    r = math.sqrt(a * a + b * b + c * c)
+                    out.append((a / r, b / r, c / r))
+    return out
+
+
+SURFACE_DIRECTIONS = {2: _directions(2), 3: _directions(3)}
 CONTACT_DISTANCE = 1.25  # dx: wall_wet = "contact": water touches a plate with a fluid centre nearer than this
 
 
@@ -76,6 +97,13 @@ class PressureSolver:
                              f"wall_rows={wall_rows!r}, dx={dx!r}")
         self.contact_r2 = (CONTACT_DISTANCE * dx) ** 2
         self.divergence = free_surface == "divergence"
+        self.geometric = free_surface == "geometric"
+        self.h = float(h)
+        self.reach = GEOMETRIC_REACH * dx
+        self.void2 = (GEOMETRIC_VOID * dx) ** 2
+        self.full_mask = (1 << (len(SURFACE_DIRECTIONS[self.dim]) + 1)) - 1  # every point of open_beside filled
+        if self.geometric and not dx > 0:
+            raise ValueError(f"free_surface='geometric' needs the particle spacing, got dx={dx!r}")
         self.div_threshold = float(divergence_threshold)
         self.volume = self.mass / float(rho0)
         self.hydro_consistent = bool(hydrostatic_consistency)
@@ -103,7 +131,8 @@ class PressureSolver:
 
         Fluid: free surface by density, Eq. (20): rho* < ratio * rho0 is Dirichlet p = 0; or, with
         free_surface="divergence", by the divergence of position (Lee et al. 2008), div r_i =
-        -sum_j V_j r_ij dW/dr (fluid and wall neighbours; about dim in the bulk) below the threshold.
+        -sum_j V_j r_ij dW/dr (fluid and wall neighbours; about dim in the bulk) below the threshold; or, with
+        free_surface="geometric", by open space within 1.5 dx (open_beside).
         Walls, "extrapolated": an unknown where it is wet, i.e. its fluid-only density is at least
         ratio * rho_open (rho_open: that density if all open space around it were water); a dry or half-wet
         wall, such as one at or above the waterline, is p = 0 like the free surface it meets.
@@ -126,9 +155,12 @@ class PressureSolver:
         for i in range(self.pt.n[None]):
             u = 0
             if self.pt.kind[i] == Kind.FLUID or ti.static(not self.extrapolated):
-                if ti.static(self.divergence):
+                if ti.static(self.divergence or self.geometric):
                     if self.pt.kind[i] == Kind.FLUID:
-                        if self.position_divergence(pairs, i) >= self.div_threshold:
+                        if ti.static(self.divergence):
+                            if self.position_divergence(pairs, i) >= self.div_threshold:
+                                u = 1
+                        elif self.open_beside(pairs, i) == 0:
                             u = 1
                     elif self.pt.rho[i] >= self.ratio * self.pt.rho_ref[i]:
                         u = 1
@@ -173,6 +205,47 @@ class PressureSolver:
             if r > EPS_R:
                 div -= self.volume * r * dwdr_cubic(r, self.h_inv, self.a_d)
         return div
+
+    @ti.func
+    def open_beside(self, pairs: ti.template(), i) -> ti.i32:
+        """Free surface from geometry (the reference of stability.geometric_surface, inside the solver): i is at
+        the free surface when one of the points P_k = x_i + REACH dx e_k around it is empty, no particle (fluid
+        or wall) within VOID dx of it. The directions e_k are the outward normal n = -sum_j V_j grad W_ij
+        (normalised; skipped where it vanishes) and SURFACE_DIRECTIONS[dim] fixed ones (12 in 2D, 26 in 3D:
+        about 0.8-1.2 dx apart at REACH dx), so a normal that a wall or a clump tilts (the surge tip on a bed)
+        cannot hide the space ahead. No point inside water is farther than dx/sqrt(2) (2D) or dx sqrt(3)/2 (3D)
+        from a particle, so only real space is empty. It reads positions only: a clump that the density of
+        Eq. 20 takes for interior water is surface, a density dip inside the water is not. One pass over the
+        pairs, the points' hits kept as bits. Measured (docs/stability.md): with the density source of Eq. 11 it
+        fails sooner than Eq. 20, which also sets the row below the surface (its kernel truncated, read as
+        expansion) to p = 0; with source="mixed" it carries the dam break's splash."""
+        xi = self.pt.x[i]
+        gsum = ti.Vector.zero(float, self.dim)
+        for k in range(pairs.start[i], pairs.start[i + 1]):
+            x_ij = xi - self.pt.x[pairs.j[k]]
+            if x_ij.dot(x_ij) > EPS_R * EPS_R:
+                gsum += self.volume * grad_w_cubic(x_ij, self.h_inv, self.a_d)
+        nn = gsum.norm()
+        n = ti.Vector.zero(float, self.dim)
+        filled = 0
+        if nn * self.h > 1e-9:
+            n = -gsum / nn
+        else:
+            filled = 1  # no normal: only the fixed directions count
+        for k in range(pairs.start[i], pairs.start[i + 1]):
+            x_ji = self.pt.x[pairs.j[k]] - xi
+            d = x_ji - self.reach * n
+            if d.dot(d) < self.void2:
+                filled |= 1
+            for q in ti.static(range(len(SURFACE_DIRECTIONS[self.dim]))):
+                e = ti.Vector(SURFACE_DIRECTIONS[self.dim][q])
+                d = x_ji - self.reach * e
+                if d.dot(d) < self.void2:
+                    filled |= 1 << (q + 1)
+        empty = 0
+        if filled != ti.static(self.full_mask):
+            empty = 1
+        return empty
 
     @ti.kernel
     def _divergence_of(self, pairs: ti.template(), out: ti.template()):

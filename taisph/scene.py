@@ -40,7 +40,7 @@ CHOICES = {
     "source": ("density", "mixed"),
     "position_update": ("trapezoid", "euler"),
     "wall_wet": ("fluid", "contact"),
-    "free_surface": ("density", "divergence"),
+    "free_surface": ("density", "divergence", "geometric"),
     "isolated_water": ("error", "anchor"),
     "predictor": ("full", "half"),
     "pressure_guess": ("previous", "extrapolated", "zero"),
@@ -315,7 +315,8 @@ class Numerics:
     #                                     aggregation over the neighbour grid's cells and their blocks)
     pressure_guess: str = "previous"    # CG's initial guess: "previous" (p^n, warm start), "extrapolated"
     #                                     (p^n + dt_n/dt_{n-1} (p^n - p^{n-1})) or "zero" (cold start)
-    free_surface: str = "density"       # free-surface detector: "density" (Eq. 20) or "divergence" (div r, Lee 2008)
+    free_surface: str = "density"       # free-surface detector: "density" (Eq. 20), "divergence" (div r, Lee 2008)
+    #                                     or "geometric" (open space within 1.5 dx; pressure.open_beside)
     free_surface_ratio: float = 0.99    # Eq. (20): rho* < ratio * rho_ref marks a free-surface (p = 0) particle
     divergence_threshold: float | None = None  # "divergence": div r below this is free surface (None: 1.5 2D, 2.4 3D)
     isolated_water: str = "error"       # water cut off from every p = 0 particle (singular PPE): "error" stops
@@ -329,6 +330,8 @@ class Numerics:
     wall_wet: str = "fluid"             # extrapolated walls: unknown beside any fluid ("fluid"); "contact": plate
     #                                     particles only where water touches the plate (dry above an air gap)
     wall_contact: float = 0.4           # no fluid centre nearer than this * dx to a wall face (0: off; operators)
+    particle_contact: float = 0.0       # two fluid centres nearer than this * dx stop approaching (0: off;
+    #                                     operators.particle_contact, the collision rule of MPS codes)
     position_update: str = "trapezoid"  # "trapezoid" (Eq. 15) or "euler" (r^{n+1} = r^n + dt u^{n+1})
     predictor: str = "full"             # where the pressure is solved: "full" (r* = r^n + dt u*, the paper) or
     #                                     "half" (r* = r^n + dt u*/2, the density source carried on to the full
@@ -364,6 +367,9 @@ class Numerics:
         if not (isinstance(self.wall_contact, (int, float)) and 0 <= self.wall_contact < 0.5):
             raise ValueError(f"Numerics.wall_contact={self.wall_contact!r} must be in [0, 0.5) (a fraction of dx; "
                              f"0 turns the no-penetration constraint off, 0.5 would hold water resting on a wall)")
+        if not (isinstance(self.particle_contact, (int, float)) and 0 <= self.particle_contact < 1):
+            raise ValueError(f"Numerics.particle_contact={self.particle_contact!r} must be in [0, 1) (a fraction of "
+                             f"dx; 0 turns the rule off, 1 would act on water at rest)")
         if self.divergence_threshold is not None and not (
                 isinstance(self.divergence_threshold, (int, float)) and 0 < self.divergence_threshold < 3):
             raise ValueError(f"Numerics.divergence_threshold={self.divergence_threshold!r} must be in (0, 3) (div r "

@@ -6,7 +6,8 @@ One step (Secs. 2.2-2.4 of Zheng et al. 2014):
     if a particle moved more than skin/2, re-bin and rebuild the candidates at r*;
  3. filter the pairs within 2h at r*, rho* (Eq. 12), L_i* (Eq. 17), free surface (Eq. 20);
  4. PPE assembly and CG solve (Eqs. 11, 19); probes sampled on p^{n+1} at r*;
- 5. pressure acceleration, corrector and second-order position update (Eqs. 13, 15, 18).
+ 5. pressure acceleration, the wall (and optional particle) contact rules, corrector and second-order position
+    update (Eqs. 13, 15, 18).
 """
 from __future__ import annotations
 
@@ -119,6 +120,8 @@ class Simulation:
                                   predictor_fraction=PREDICTOR_FRACTION[num.predictor])
         if num.cg_preconditioner == "multilevel":
             self.ppe.multilevel = MultilevelPreconditioner(self.ppe, self.grid)
+        # scratch of the particle contact rule (its Jacobi pass), allocated only where the rule is on
+        self.contact_du = ti.Vector.field(dim, float, shape=pt.capacity) if num.particle_contact > 0 else None
         self.integ = Integrator(pt, self.gravity, num.position_update)
         self.probes = ProbeSampler(pt, self.grid, scene.probes, h=self.h, gravity=self.gravity, mass=data.mass)
         self.forces = ForceSampler(pt, scene, data, h=self.h, mass=data.mass, rho0=scene.material.rho0)
@@ -217,6 +220,10 @@ class Simulation:
         held = 0
         if self.scene.numerics.wall_contact > 0:
             held = int(ops.wall_contact(self.pairs, dt, self.scene.numerics.wall_contact * self.scene.dx))
+        pheld = 0
+        if self.contact_du is not None:
+            pheld = int(ops.particle_contact(self.pairs, dt, self.scene.numerics.particle_contact * self.scene.dx,
+                                             self.contact_du))
         integ.corrector(dt)
         self._check_finite(k, t + dt, "corrector")
         if self.scene.damping is not None:
@@ -234,7 +241,8 @@ class Simulation:
         self.last_stats = dict(
             step=k, t=self.t, dt=dt, cg_iters=info.iterations, cg_residual=info.residual,
             n_unknown=info.unknowns, max_speed=self._u_max, L_fallbacks=l_fallbacks,
-            pair_fallbacks=info.symmetric_fallbacks, rebuilds=rebuilds, wall_held=held, anchored=anchored,
+            pair_fallbacks=info.symmetric_fallbacks, rebuilds=rebuilds, wall_held=held, particle_held=pheld,
+            anchored=anchored,
             wall_neighbour=(c1 - c0) + (c3 - c2), wall_operators=(c2 - c1) + (c4 - c3) + (c6 - c5),
             wall_pressure=c5 - c4, wall_step=c6 - c0)
         return self.last_stats

@@ -106,3 +106,25 @@ def test_artificial_viscosity_acts_between_fluid_particles_only():
     # next to the wall the laminar term feels the wall at rest (u_w = 0 < u) and decelerates the water; the
     # artificial term sees only the faster water above and accelerates it
     assert np.all(lam[near, 0] < 0) and np.all(art[near, 0] > 0)
+
+
+def test_particle_contact_stops_a_close_pair_approaching_and_keeps_momentum():
+    """Numerics.particle_contact: two fluid particles 0.3 dx apart closing at 1 m/s, a third far away, and a
+    receding pair: the close pair's approach within the step is removed, half from each (their momentum is
+    unchanged); nothing else is touched."""
+    dx, dt = 0.1, 0.01
+    x = np.array([[0.0, 0.0], [0.03, 0.0], [1.0, 1.0], [0.5, 0.5], [0.53, 0.5]])
+    v = np.array([[0.5, 0.0], [-0.5, 0.0], [0.3, 0.2], [-0.5, 0.0], [0.5, 0.0]])
+    pt, grid, pairs, data, h = particle_set(x, dx=dx)
+    ops = Operators(pt, h=h, mass=data.mass, variant="corrected", eta_factor=0.1, cond_max=50.0, nu=0.0)
+    pt.set_by_pid("v", v)
+    pt.acc.fill(0.0)
+    du = ti.Vector.field(2, float, pt.capacity)
+    held = ops.particle_contact(pairs, dt, 0.5 * dx, du)
+    acc = pt.get_by_pid("acc")
+    u = v + dt * acc
+    # from 0.3 dx apart they may close to 0.5 dx: no closing at all; with gap below the margin, u_rel.n >= 0
+    assert held == 2
+    assert (u[1, 0] - u[0, 0]) == pytest.approx(0.0, abs=1e-12)
+    assert u[0] + u[1] == pytest.approx(v[0] + v[1], abs=1e-12)
+    assert np.array_equal(acc[2:], np.zeros((3, 2)))

@@ -139,11 +139,35 @@ def test_shifting_delays_the_dam_break_failure_after_the_far_wall_impact(out):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured: every variant fails in the dam break's splash at a/dx = 40 "
-                                       "(T = 3.4-4.2); see docs/stability.md, the stability suite")
+@pytest.mark.xfail(strict=True, reason="measured: with the density-invariant source (Eq. 11) every variant fails "
+                                       "in the dam break's splash at a/dx = 40 (T = 3.4-4.2); see "
+                                       "docs/stability.md, the stability suite")
 def test_the_dam_break_splash_survives_to_T_5(out):
     r = S.dam_break_case(out, n=40, T_end=5.0, snapshot_dT=None, tag="_xf")
     assert not r["error"]
+
+
+@pytest.mark.slow
+def test_the_dam_break_splash_survives_to_T_5_with_the_particle_contact_rule(out):
+    """particle_contact = 0.5 (no two fluid centres closer than dx/2, docs/stability.md item 18) with the
+    density source: the clumping that Eq. 11's splash dies of falls tenfold (2.6 % of the water at T = 2.5
+    against 16.7 % measured), the largest speed stays at 3.5 sqrt(2ga), and with the grid reaching 4 tank
+    heights above the top the run ends at T = 5 (about 45 s)."""
+    r = S.dam_break_case(out, n=40, T_end=5.0, snapshot_dT=0.5, tag="_pc", particle_contact=0.5, headroom=4.0)
+    assert not r["error"] and r["T_reached"] >= 5.0
+    assert r["max_speed_rel"] < 10 and r["wall_peak"] < 1e5
+    early = [h["clumped"] for h in r["history"] if h["t"] * S.dam_time_scale(9.81) <= 2.6]
+    assert max(early) < 0.05
+
+
+@pytest.mark.slow
+def test_geometric_detector_fails_with_the_density_source(out):
+    """free_surface="geometric" (open space within 1.5 dx) with Eq. 11's density source: the row below the
+    surface is solved with its truncated kernel, which Eq. 11 reads as expansion, and compressed clumps at the
+    surface are set to p = 0 and never parted: the a/dx = 40 dam break fails at T = 2.0 (measured), before the
+    far-wall impact that Eq. 20 carries it through (docs/stability.md, the free-surface threshold)."""
+    r = S.dam_break_case(out, n=40, T_end=3.0, free_surface="geometric", snapshot_dT=None, tag="_geo")
+    assert r["error"] and r["T_reached"] < 2.6
 
 
 @pytest.mark.slow
@@ -209,3 +233,24 @@ def test_the_full_step_predictor_damps_a_standing_wave_and_the_half_step_predict
     model = math.pi / 2 * (2 * math.pi / full["T"]) * full["dt"]
     assert 0.8 * model < full["decay_per_period"] < 1.5 * model
     assert abs(half["decay_per_period"]) < 0.01
+
+
+@pytest.mark.parametrize("dim", [2, pytest.param(3, marks=pytest.mark.slow)])
+def test_geometric_free_surface_detector_marks_the_reference_surface_of_still_water(dim):
+    """free_surface="geometric" (open space within 1.5 dx, in the solver) on the still-water lattice: exactly the
+    particles that stability.geometric_surface marks (the top row), and only they, are Dirichlet."""
+    import taisph
+    from taisph import scenes
+    sc = scenes.hydrostatic(dim=dim, dx=0.05, depth=0.4, length=0.4, width=0.3, free_surface="geometric")
+    sim = taisph.Simulation(sc)
+    sim.step()
+    n = sim.n
+    pid = sim.particles.pid.to_numpy()[:n]
+    order = np.argsort(pid)
+    x = sim.particles.x.to_numpy()[:n][order]
+    kind = sim.particles.kind.to_numpy()[:n][order]
+    unknown = sim.particles.unknown.to_numpy()[:n][order]
+    fluid = kind == Kind.FLUID
+    ref = S.geometric_surface(dict(x=x, kind=kind), sc.dx)
+    assert ref.sum() == (fluid & (x[:, -1] > 0.37)).sum() > 0
+    assert np.array_equal(unknown[fluid] == 0, ref)
