@@ -104,9 +104,10 @@ def dam_break(dim: int = 2, a: float = 0.146, dx: float | None = None, width: fl
 REFLECTION_SPACING = (0.0, 0.1, 0.25)
 
 
-# The wave scenes' numerics (docs/stability.md items 12 and 17). plate_impact keeps the earlier pair (full-step
-# predictor, artificial viscosity 0.01) that its measurements were made with.
+# The wave scenes' numerics (docs/stability.md items 12, 17 and 18). plate_impact keeps the earlier pair
+# (full-step predictor, artificial viscosity 0.01) that its measurements were made with.
 FLUME_NUMERICS = dict(predictor="half", artificial_viscosity=0.02)
+SLOPE_NUMERICS = dict(particle_contact=0.5)  # and on the slope absorber, whose breaking shoreline needs it
 PLATE_NUMERICS = dict(predictor="full", artificial_viscosity=0.01)
 
 
@@ -133,7 +134,10 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
     full-step predictor damps a wave by (pi/2) omega dt per period, 6 % of its height over one wavelength at
     dx = 0.04 m (docs/stability.md item 17); and an artificial viscosity of 0.02 (Scene.nu_artificial): without
     one the surface next to the paddle disorders and the run fails within three periods at full height
-    (item 12), and 0.01 no longer holds it once the predictor's damping is gone."""
+    (item 12), and 0.01 no longer holds it once the predictor's damping is gone. With absorber="slope" also
+    the particle contact rule at 0.5 dx (SLOPE_NUMERICS, Numerics.particle_contact): without it the waves
+    breaking on the shoreline stack particles into a clump the solve cannot handle (11.4 s at dx = 0.04 m,
+    item 18); the damping zone has no breaking, and the rule would lengthen its waves by 0.4-0.6 % (measured)."""
     from .waves import LinearWave, PistonMotion
 
     if not isinstance(dim, int) or dim not in (2, 3):
@@ -164,7 +168,8 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
                       "then disorder next to the paddle within about three periods (docs/stability.md item 12). "
                       "Pass artificial_viscosity=0.02 (the scene's default) unless that is what you test.",
                       UserWarning, stacklevel=2)
-    numerics = _numerics(numerics, variant, numerics_overrides, **FLUME_NUMERICS)
+    defaults = dict(FLUME_NUMERICS, **(SLOPE_NUMERICS if absorber == "slope" else {}))
+    numerics = _numerics(numerics, variant, numerics_overrides, **defaults)
     room = math.ceil((0.5 * stroke + 2 * dx) / dx) * dx  # behind the paddle at full retraction, 2 dx spare
     x_p = room + numerics.support_layers * dx  # the paddle is as thick as the tank's walls
     x_abs = x_p + working_length
