@@ -11,7 +11,7 @@ Funke) and the decay of the wave height along the flume, and writes them to summ
 A study runs several flumes one after another and writes study.csv and study.png (height error against H/dx,
 or against the flume's particle count). The paper's wave (H = 0.125 m, T = 1.4 s, d = 0.8 m) by default; a 2D
 run at dx = 0.04 m to 14 s takes about 1.5 minutes on a 2-core CPU, dx = 0.02 m about 11; the length study
-(runs to 24 s, the slope to 46 s) about 20 minutes. Kr is NaN where a run ends before the wave reflected by the
+(runs to 24 s, the slope to 70 s) about 25 minutes. Kr is NaN where a run ends before the wave reflected by the
 absorber is back at full height.
 """
 import argparse
@@ -34,7 +34,7 @@ STUDIES = {
                ("damping 0.5L sigma 20, 3.8 m", dict(damping_length=0.5 * _L, sigma_max=20.0, t_end=24.0)),
                ("damping 1L, 3.8 m", dict(t_end=24.0)),
                ("damping 1L, 5.0 m", dict(working_length=5.0, t_end=24.0)),
-               ("slope 1:20, 3.8 m", dict(absorber="slope", t_end=46.0))],
+               ("slope 1:20, 3.8 m", dict(absorber="slope", t_end=70.0))],
 }
 
 

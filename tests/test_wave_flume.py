@@ -137,14 +137,16 @@ def test_damping_zone_reflects_under_10_percent(tmp_path):
 
 
 @pytest.mark.slow
-def test_slope_runs_through_its_breaking_shoreline(tmp_path):
-    """dx = 0.04 m to 46 s (about 8 minutes): the waves break on the slope's shoreline from about 10 s; its
-    particle contact rule (scenes.SLOPE_NUMERICS) carries the run through (without it the solve broke down at
-    11.4 s; docs/stability.md item 18). Its reflection coefficient is printed, not asserted: it is not firm
-    (5.6 % and 10.2 % in two runs that differ only in the thread count, 3-15 % over three-period windows)."""
-    s = run_flume(tmp_path, dx=0.04, absorber="slope", t_end=46.0)
+def test_slope_reflects_under_10_percent(tmp_path):
+    """dx = 0.04 m to 70 s (about 14 minutes): the wave needs 35 s to reach the slope's shoreline and come back
+    at full height; the reflection is then measured over the 25 periods to 70 s. The waves break on the
+    shoreline, and its particle contact rule (scenes.SLOPE_NUMERICS) carries the run through (without it the
+    solve broke down at 11.4 s; docs/stability.md item 18). Measured 5.4 % (two threads) and 6.7 % (one); over
+    five-period windows it scatters 2.9-14.5 %, and over the 8 periods to 46 s it read 5.6 and 10.2 %, so the
+    long window is what makes it a measurement."""
+    s = run_flume(tmp_path, dx=0.04, absorber="slope", t_end=70.0)
     print(f"slope: Kr {100 * s['reflection']:.1f} % from {s['reflection_from']:.1f} s")
-    assert math.isfinite(s["reflection"])  # the run reached the reflected wave's return and past it
+    assert s["reflection"] < 0.10
 
 
 @pytest.mark.slow
