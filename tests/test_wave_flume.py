@@ -138,7 +138,7 @@ def test_damping_zone_reflects_under_10_percent(tmp_path):
 
 @pytest.mark.slow
 def test_slope_reflects_under_10_percent(tmp_path):
-    """dx = 0.04 m to 70 s (about 14 minutes): the wave needs 35 s to reach the slope's shoreline and come back
+    """dx = 0.04 m to 70 s (about 20 minutes): the wave needs 35 s to reach the slope's shoreline and come back
     at full height; the reflection is then measured over the 25 periods to 70 s. The waves break on the
     shoreline, and its particle contact rule (scenes.SLOPE_NUMERICS) carries the run through (without it the
     solve broke down at 11.4 s; docs/stability.md item 18). Measured 5.4 % (two threads) and 6.7 % (one); over
