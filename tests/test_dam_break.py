@@ -7,6 +7,14 @@ column back for a moment; the front is compared after shifting the simulation by
 reference collection notes shifts of 0.1-0.2 are common; Lethe uses 0.175), i.e. Z_exp(T) against
 Z_sim(T - 0.2). Without the shift the simulated front leads by 13-20 %; it agrees with Koshizuka & Oka's own
 MPS computation (tests/data) without any shift, and its speed is converged in dx (docs/stability.md).
+
+Koshizuka & Oka's experiment has two public digitisations (tests/data/README.md), and they disagree by more
+than the 10 % tolerance: PySPH's (9 points) against DualSPHysics' (15 points) reads -4 % at T = 1.15-1.54, then
++2, +8, +11 and +7 % at T = 1.94, 2.32, 2.72 and 3.10. DualSPHysics' runs within 3 % of Martin & Moyce's
+a = 1.125 in series over 1 <= T <= 3 and its front speed dZ/dT settles at 1.3-1.4 after T = 2.3 (about Martin &
+Moyce's and the shallow-water tip's sqrt(2) in these units); PySPH's slows to 0.9-1.0 over 1.9-2.7 and then
+jumps to 1.65. Which one is faithful to the paper's figure cannot be told from here, so both are tested: the
+front against DualSPHysics' must hold the bound, the strict xfail against PySPH's records where it does not.
 """
 import math
 import pathlib
@@ -30,6 +38,9 @@ def reference(name):
 
 MM = reference("mm_surge_n2_2_a2p25in_pysph.csv")
 KO = reference("ko_surge_exp_pysph.csv")
+_ko_1m = reference("ko_surge_exp_dualsphysics_L1m.csv")  # t [s], x [m] for a 1 m column: Froude-scaled
+KO_DSPH = np.column_stack([_ko_1m[:, 0] * math.sqrt(2 * G / 1.0), _ko_1m[:, 1] / 1.0])
+EXPERIMENTS = (("Martin & Moyce", MM), ("Koshizuka & Oka (PySPH)", KO), ("Koshizuka & Oka (DualSPHysics)", KO_DSPH))
 
 
 def surge(path, dim, n, variant="corrected", T_end=3.1):
@@ -52,7 +63,7 @@ def fronts(tmp_path_factory):
 
 
 def report(label, T, Z):
-    for name, ref in (("Martin & Moyce", MM), ("Koshizuka & Oka", KO)):
+    for name, ref in EXPERIMENTS:
         e0, e = front_errors(T, Z, ref, 0.0), front_errors(T, Z, ref)
         print(f"{label} vs {name}: max |error| {100 * np.abs(e).max():.1f} % shifted by {DT_GATE}, "
               f"{100 * np.abs(e0).max():.1f} % unshifted; errors (%) {np.round(100 * e, 1).tolist()}")
@@ -67,13 +78,20 @@ def test_2d_front_within_ten_percent_of_martin_moyce(fronts, n):
 
 
 @pytest.mark.parametrize("n", [20, 40])
-@pytest.mark.xfail(strict=True, reason="measured: within 10 % of Koshizuka & Oka up to T = 2.32 (7.5 % at most), "
-                   "but 14.2 % (a/dx = 20) and 11.6 % (40) at T = 2.72, where the measured front slows "
-                   "(dZ/dT 1.0 against Martin & Moyce's 1.28); see docs/stability.md")
-def test_2d_front_within_ten_percent_of_koshizuka_oka(fronts, n):
+@pytest.mark.xfail(strict=True, reason="measured: within 10 % of PySPH's digitisation of Koshizuka & Oka up to "
+                   "T = 2.32 (7.5 % at most), but 14.2 % (a/dx = 20) and 11.6 % (40) at T = 2.72, where that "
+                   "digitisation's front slows (dZ/dT 1.0 against Martin & Moyce's 1.28) and lies 11 % behind "
+                   "DualSPHysics' digitisation of the same experiment; see docs/stability.md")
+def test_2d_front_within_ten_percent_of_koshizuka_oka_pysph_digitisation(fronts, n):
     T, Z = fronts[n]
     report(f"2D a/dx={n}", T, Z)
     assert np.abs(front_errors(T, Z, KO)).max() < 0.10
+
+
+@pytest.mark.parametrize("n", [20, 40])
+def test_2d_front_within_ten_percent_of_koshizuka_oka_dualsphysics_digitisation(fronts, n):
+    T, Z = fronts[n]
+    assert np.abs(front_errors(T, Z, KO_DSPH)).max() < 0.10    # measured 2.9 % (a/dx = 20), 4.4 % (40)
 
 
 def test_2d_front_error_falls_with_dx(fronts):
@@ -87,7 +105,8 @@ def test_2d_front_error_falls_with_dx(fronts):
 def test_3d_front_within_ten_percent_of_martin_moyce(tmp_path):
     T, Z = surge(tmp_path / "db3.h5", 3, 20)
     report("3D a/dx=20", T, Z)
-    assert np.abs(front_errors(T, Z, MM)).max() < 0.10
+    assert np.abs(front_errors(T, Z, MM)).max() < 0.10          # measured 8.3 %
+    assert np.abs(front_errors(T, Z, KO_DSPH)).max() < 0.10     # measured 5.9 % (PySPH's: 16.9 %)
 
 
 @pytest.mark.slow
