@@ -47,7 +47,8 @@ def parse(argv=None):
     ap.add_argument("--variants", default="corrected,standard", help="comma-separated ISPH variants")
     ap.add_argument("--symmetry", action="store_true", help="model half the width with a symmetry plane (not shown "
                     "to hold yet: see the README)")
-    ap.add_argument("--width", type=float, default=None, help="flume width (m), default 1.5 (--quick: 1.0)")
+    ap.add_argument("--width", type=float, default=None, help="flume width (m), an even number of dx; default the "
+                    "nearest such to 1.5 m (1.44 m at dx = 0.08 m; --quick: 1.0)")
     ap.add_argument("--quick", action="store_true", help="dx = 0.1 m, 1.0 m wide, half width, to 3.6 s, one ramp period: "
                     "every output, fast (the wave has not settled: no impact statistics)")
     ap.add_argument("--paper", action="store_true", help="the paper's dx = 0.05 m and 40 s")
@@ -58,7 +59,7 @@ def parse(argv=None):
     if a.quick and a.paper:
         ap.error("--quick and --paper exclude each other")
     preset = dict(dx=0.1, t_end=3.6, ramp=1.0, width=1.0) if a.quick else \
-        dict(dx=0.05, t_end=40.0, ramp=2.0, width=1.5) if a.paper else dict(dx=0.08, t_end=12.0, ramp=2.0, width=1.5)
+        dict(dx=0.05, t_end=40.0, ramp=2.0, width=None) if a.paper else dict(dx=0.08, t_end=12.0, ramp=2.0, width=None)
     a.dx = preset["dx"] if a.dx is None else a.dx
     a.t_end = preset["t_end"] if a.t_end is None else a.t_end
     a.ramp = preset["ramp"]

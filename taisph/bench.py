@@ -35,9 +35,12 @@ def memory_copy_bandwidth(mbytes: int = 256, repeats: int = 5) -> float:
 
 
 def bench_scene(n_target: int, dim: int = 3, **numerics):
-    """A 3D hydrostatic tank (1.0 x 0.5 m, 0.8 m deep) whose particle count is close to n_target."""
+    """A 3D hydrostatic tank (about 1.0 x 0.5 m, 0.8 m deep: whole numbers of dx, which a Scene needs) whose
+    particle count is close to n_target."""
     def make(dx):
-        return scenes.hydrostatic(dim=dim, dx=dx, depth=0.8, length=1.0, width=0.5, freeboard=0.1, **numerics)
+        n_l, n_w, n_d = (max(k, round(side / dx)) for k, side in ((4, 1.0), (4, 0.5), (8, 0.8)))
+        return scenes.hydrostatic(dim=dim, dx=dx, depth=n_d * dx, length=n_l * dx, width=n_w * dx, freeboard=0.1,
+                                  **numerics)
     candidates = [0.1 * 0.995 ** k for k in range(700)]
     dx = min(candidates, key=lambda d: abs(estimate_particle_count(make(d)) - n_target))
     n = build_particles(make(dx)).n  # the estimate ignores the open top: correct it once

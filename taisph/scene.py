@@ -443,6 +443,15 @@ class Scene:
         if min(self.tank.size) < 4 * dx:
             raise ValueError(f"the tank interior {self.tank.size} m is under 4 dx = {4 * dx:g} m along an axis: "
                              f"use dx <= {min(self.tank.size) / 4:g} m")
+        for a, side in enumerate(self.tank.size[:-1]):   # the open top needs no wall: only the horizontal axes
+            n = side / dx
+            if abs(n - round(n)) > 1e-6 * max(1.0, n):
+                lo_n, hi_n = math.floor(n), math.ceil(n)
+                raise ValueError(f"the tank interior is {side:g} m along {'xy'[a]}, {n:.3f} spacings of dx = {dx:g} m: "
+                                 f"the far wall's lattice would stand {(n - lo_n) * dx:.4f} m further from the "
+                                 f"water's last row than dx, a gap the water collapses into (measured: 4.7 m/s "
+                                 f"within 0.1 s); use a whole number of spacings, e.g. "
+                                 f"{lo_n * dx:.6g} or {hi_n * dx:.6g} m")
         for i, b in enumerate(self.fluid):
             if not self.tank.contains_box(b, tol):
                 raise ValueError(f"fluid[{i}] {b.lo}-{b.hi} lies outside the tank interior "

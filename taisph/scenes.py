@@ -104,11 +104,11 @@ def dam_break(dim: int = 2, a: float = 0.146, dx: float | None = None, width: fl
 REFLECTION_SPACING = (0.0, 0.1, 0.25)
 
 
-# The wave scenes' numerics (docs/stability.md items 12, 17 and 18). plate_impact keeps the earlier pair
-# (full-step predictor, artificial viscosity 0.01) that its measurements were made with.
+# The wave scenes' numerics (docs/stability.md items 12, 17 and 18). plate_impact takes the flume's and adds
+# its own: with the paper's full-step predictor the wave reached the plate 10.7 % low (2D, dx = 0.05 m).
 FLUME_NUMERICS = dict(predictor="half", artificial_viscosity=0.02)
 SLOPE_NUMERICS = dict(particle_contact=0.5)  # and on the slope absorber, whose breaking shoreline needs it
-PLATE_NUMERICS = dict(predictor="full", artificial_viscosity=0.01)
+PLATE_NUMERICS = dict(wall_wet="contact")    # a dry plate reads 0, not suction across the air gap
 
 
 def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.8, dx: float = 0.04,
@@ -230,7 +230,7 @@ def mirror_sensor(number: int) -> int:
 
 def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 0.8, dx: float = 0.05,
                  clearance: float | None = None, plate_x: float = 3.0, plate_length: float = 0.75,
-                 plate_width: float = 0.75, thickness: float | None = None, width: float = 1.5,
+                 plate_width: float = 0.75, thickness: float | None = None, width: float | None = None,
                  symmetry: bool = False, plate: bool = True, sensors: tuple | None = None,
                  working_length: float = 3.8, absorber: str = "damping", ramp_periods: float = 2.0,
                  t_end: float = 14.0, variant: str = "corrected", numerics: Numerics | None = None,
@@ -253,9 +253,17 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
     removes the plate (and its sensors) to measure the incident wave at its position. 2D: the plate is a
     strip across the flume, the sensors those on its centre line.
 
+    Numerics: the wave flume's (FLUME_NUMERICS: the pressure solved half a step ahead, artificial viscosity
+    0.02) plus PLATE_NUMERICS (wall_wet="contact"). The paper's full-step predictor (predictor="full",
+    artificial_viscosity=0.01) brings the wave to the plate 10.7 % low (2D, dx = 0.05 m, plate removed),
+    against 4.5 % with the half step.
+
     Default width: the paper gives none, and its 231,424 particles fit no plausible width at dx = 5 cm with
     its 5 m domain. 1.5 m = 2 B leaves B/2 of water beside the plate on each side, so the water that the
-    plate pushes sideways escapes as around a deck in open water instead of being channelled."""
+    plate pushes sideways escapes as around a deck in open water instead of being channelled. `width=None`
+    takes the even number of spacings nearest 1.5 m (1.5 m at dx = 0.05 m, 1.44 m at 0.08 m), so that the
+    whole flume and its half (`symmetry`) are whole numbers of dx: a side that is not leaves a gap at the far
+    wall that the water collapses into (Scene refuses it)."""
     import warnings
     from dataclasses import replace
 
@@ -264,6 +272,16 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
     _finite(H=H, T=T, depth=depth, dx=dx, clearance=clearance, plate_x=plate_x, plate_length=plate_length,
             plate_width=plate_width, thickness=thickness, width=width, working_length=working_length,
             ramp_periods=ramp_periods, t_end=t_end)
+    if width is None:
+        width = 2 * math.floor(0.75 / dx + 0.5) * dx if dim == 3 and isinstance(dx, (int, float)) and dx > 0 else 1.5
+    elif dim == 3 and isinstance(dx, (int, float)) and dx > 0:
+        halves = width / (2 * dx)
+        if abs(halves - round(halves)) > 1e-6 * max(1.0, halves):
+            lo_n = max(1, math.floor(halves))
+            raise ValueError(f"width={width!r} m is {2 * halves:.3f} spacings of dx = {dx:g} m: the flume and its half "
+                             f"(symmetry) must be whole numbers of dx, or the water collapses into a gap at the far "
+                             f"wall; use an even number of spacings, e.g. {2 * lo_n * dx:.6g} or "
+                             f"{2 * (lo_n + 1) * dx:.6g} m, or width=None")
     clearance = 0.3 * H if clearance is None else clearance
     if not (isinstance(clearance, (int, float)) and clearance > 0):
         raise ValueError(f"clearance={clearance!r} puts the plate's underside at or below still water: this scene "
@@ -271,7 +289,6 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
     if not plate_length > 0 or not plate_width > 0:
         raise ValueError(f"the plate {plate_length!r} x {plate_width!r} m must have positive sides")
     if numerics is None:
-        numerics_overrides.setdefault("wall_wet", "contact")  # a dry plate reads 0, not suction across the gap
         for name, value in PLATE_NUMERICS.items():
             numerics_overrides.setdefault(name, value)
     from .waves import LinearWave, PistonMotion

@@ -48,7 +48,9 @@ def test_plate_geometry_keeps_the_clearance_and_the_layout(dx):
     s = 0.75 / round(0.75 / dx)  # the plate's own spacing: a whole number of sites along its side
     assert d.x[plate, 0].min() - 0.5 * s == pytest.approx(x_p + 3.0, abs=1e-9)
     assert d.x[plate, 0].max() + 0.5 * s == pytest.approx(x_p + 3.75, abs=1e-9)
-    assert d.x[plate, 1].min() - 0.5 * s == pytest.approx(0.75 - 0.375, abs=1e-9)
+    y_c = 0.5 * sc.tank.hi[1]   # the plate is centred across the flume (an even number of dx, nearest 1.5 m)
+    assert sc.tank.hi[1] / dx == pytest.approx(2 * round(0.75 / dx)) and abs(sc.tank.hi[1] - 1.5) <= dx
+    assert d.x[plate, 1].min() - 0.5 * s == pytest.approx(y_c - 0.375, abs=1e-9)
     # no fluid particle nearer than dx to a plate particle at rest, and the water ends at still water level
     fl = d.kind == Kind.FLUID
     assert d.x[fl, 2].max() == pytest.approx(0.8 - 0.5 * dx)
@@ -57,7 +59,7 @@ def test_plate_geometry_keeps_the_clearance_and_the_layout(dx):
     names = [s.name for s in sc.sensors]
     assert names == [f"s{n}" for n in range(1, 26)] and len(sc.probes) == 25
     s1 = sc.sensors[0]
-    assert s1.position == pytest.approx((x_p + 3.075, 0.75 - 0.3, underside)) and s1.normal == "-z"
+    assert s1.position == pytest.approx((x_p + 3.075, y_c - 0.3, underside)) and s1.normal == "-z"
     assert sc.forces[0].name == "uplift"
 
 
@@ -87,6 +89,32 @@ def test_plate_removed_gives_the_flume_with_its_gauges():
     assert sc.solids == () and sc.sensors == () and {"g100", "g200", "L1"} <= {g.name for g in sc.gauges}
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("predictor", ["half", pytest.param("full", marks=pytest.mark.xfail(
+    strict=True, reason="measured: the paper's full-step predictor brings the wave to the plate 10.7-12.2 % low "
+                        "(H1; H -12.1 to -13.7 %, wavelength +2.6 to +3.1 %), docs/stability.md item 17"))])
+def test_incident_wave_at_the_plate_meets_the_flume_tolerances(tmp_path, predictor):
+    """Issue 5: the plate removed, the wave at the plate's leading edge (g300) within the wave flume's bounds
+    (height 5 %, wavelength 2 %, period 1 %), 2D at the paper's dx = 5 cm to 14 s (about two minutes). The
+    scene's default, the half-step predictor, holds them (measured at one / two threads: H1 -4.5 / -4.7 %,
+    H -4.3 / -4.2 %, wavelength +0.9 / +1.9 %, period -0.2 / -0.0 %); the paper's full-step predictor does not
+    (H1 -10.7 / -12.2 %, H -12.1 / -13.7 %, wavelength +2.6 / +3.1 %)."""
+    import taisph
+    from taisph.waves import flume_summary
+    kw = {} if predictor == "half" else dict(predictor="full", artificial_viscosity=0.01)
+    sc = quiet(dim=2, dx=0.05, plate=False, t_end=14.0, **kw)
+    assert sc.numerics.predictor == predictor
+    taisph.Simulation(sc).run(out=tmp_path / "incident.h5")
+    s = flume_summary(taisph.read_run(tmp_path / "incident.h5"))
+    at_plate = s["gauges"]["g300"]
+    print(f"{predictor}: g300 H1 {at_plate['first_harmonic'] / s['H_target'] - 1:+.2%}, "
+          f"H {at_plate['height'] / s['H_target'] - 1:+.2%}, wavelength {s['L_error']:+.2%}, "
+          f"period {s['period_error']:+.2%}")
+    assert abs(at_plate["first_harmonic"] / s["H_target"] - 1) < 0.05
+    assert abs(at_plate["height"] / s["H_target"] - 1) < 0.05
+    assert abs(s["L_error"]) < 0.02 and abs(s["period_error"]) < 0.01
+
+
 @pytest.mark.parametrize("kw, match", [
     (dict(clearance=0.0), "at or below still water"),
     (dict(clearance=-0.05), "at or below still water"),
@@ -100,6 +128,8 @@ def test_plate_removed_gives_the_flume_with_its_gauges():
     (dict(dx=0.075), "does not divide the depth"),   # the water would stand 0.825 m deep
     (dict(symmetry=True, sensors=((0.1, 0.0),)), "needs the paper's layout"),
     (dict(wall_rows="fluid"), "needs wall_rows='extrapolated'"),
+    (dict(width=1.45), "29.000 spacings.*even number of spacings, e.g. 1.4 or 1.5 m"),  # whole, but its half is not
+    (dict(width=1.5, dx=0.08), "18.750 spacings of dx = 0.08 m"),
 ])
 def test_bad_input_is_refused_before_compute(kw, match):
     with pytest.raises(ValueError, match=match):
