@@ -33,6 +33,7 @@ import numpy as np
 
 import taisph
 from taisph import backend, scenes
+from taisph.errors import SimulationError
 from taisph.impact import plate_summary, sensor_layout
 from taisph.vtk import export_run
 
@@ -219,7 +220,7 @@ def renders(out, path, run, summary, scene):
     return files, dict(impact_start=float(start), how=note)
 
 
-def write_summary(out, a, scene, costs, summaries, warnings_, render_info, files):
+def write_summary(out, a, scene, costs, summaries, warnings_, render_info, files, failed=None):
     lines = [f"# Plate impact, dx = {scene.dx} m, to {a.t_end} s ({'half width, symmetry plane' if a.symmetry else 'whole width'})",
              "", f"taisph {taisph.__version__}, arch {backend.current().arch} {backend.current().precision}", ""]
     if warnings_:
@@ -227,6 +228,9 @@ def write_summary(out, a, scene, costs, summaries, warnings_, render_info, files
     if scene.dx > 0.05 + 1e-9:
         lines += [f"Coarse: H/dx = {scene.wave_maker.H / scene.dx:.2f}, the air gap is "
                   f"{0.3 * scene.wave_maker.H / scene.dx:.2f} dx; use --paper or a GPU for the paper's resolution.", ""]
+    if failed:
+        lines += ["Failed runs (left out of the tables and figures; their run files keep everything up to the "
+                  "error):", ""] + [f"- **{v}**: {why}" for v, why in failed.items()] + [""]
     lines += ["| variant | particles | steps | wall (s) | ms/step | particle-steps/s | CG iterations |",
               "|---|---|---|---|---|---|---|"]
     for label, c in costs.items():
@@ -255,7 +259,8 @@ def write_summary(out, a, scene, costs, summaries, warnings_, render_info, files
               f"({render_info.get('how', 'not rendered')}).", ""]
     lines += [f"- {f.relative_to(out)}" for f in files]
     (out / "summary.md").write_text("\n".join(lines) + "\n")
-    (out / "summary.json").write_text(json.dumps(dict(costs=costs, summaries=summaries, warnings=warnings_,
+    (out / "summary.json").write_text(json.dumps(dict(costs=costs, summaries=summaries, failed=failed or {},
+                                                      warnings=warnings_,
                                                       renders=render_info, dx=scene.dx, t_end=a.t_end),
                                                  indent=1, default=float))
 
@@ -273,26 +278,35 @@ def main(argv=None):
     taisph.init(arch=a.arch, quiet=True)
     for w in built[a.variants[0]][1]:
         print(f"warning: {w}", file=sys.stderr)
-    costs, runs, summaries, paths = {}, {}, {}, {}
+    costs, runs, summaries, paths, failed = {}, {}, {}, {}, {}
     for v in a.variants:
         scene = built[v][0]
-        paths[v], runs[v], costs[v] = run_variant(a, scene, out, v)
+        try:
+            paths[v], runs[v], costs[v] = run_variant(a, scene, out, v)
+        except SimulationError as e:   # the run file is left readable, marked with the error; go on without it
+            failed[v] = f"{type(e).__name__} at step {e.step}, t = {e.time:.3f} s: {e}"
+            print(f"[{v}] failed: {failed[v]} (its run file {out / f'{v}.h5'} keeps everything up to then)",
+                  file=sys.stderr)
+            continue
         summaries[v] = plate_summary(runs[v])
         export_run(paths[v], out / "vtk" / v)
     scene = built[a.variants[0]][0]
-    files = figures(out, runs, summaries, scene)
-    render_info = {}
-    if not a.no_render:
+    files, render_info = [], {}
+    if summaries:
+        files = figures(out, runs, summaries, scene)
+    if summaries and not a.no_render:
         from taisph.render import RenderBackendError
+        first = next(iter(summaries))
         try:
-            pics, render_info = renders(out, paths[a.variants[0]], runs[a.variants[0]], summaries[a.variants[0]],
-                                        scene)
+            pics, render_info = renders(out, paths[first], runs[first], summaries[first], scene)
             files += pics
         except RenderBackendError as e:
             print(f"renders skipped: {e}", file=sys.stderr)
             render_info = dict(how=f"skipped: {e}")
-    write_summary(out, a, scene, costs, summaries, built[a.variants[0]][1], render_info, files)
+    write_summary(out, a, scene, costs, summaries, built[a.variants[0]][1], render_info, files, failed)
     print((out / "summary.md").read_text())
+    if not summaries:
+        sys.exit(f"every variant failed: {failed}")
 
 
 if __name__ == "__main__":

@@ -172,6 +172,26 @@ def test_a_dry_plate_over_still_water_reads_zero_only_with_contact_walls(wall_we
         assert read["s13"] < -100.0
 
 
+def test_demo_reports_a_failed_variant_and_exits_non_zero_when_none_is_left(tmp_path, monkeypatch):
+    """A variant whose run stops on a SimulationError is named in summary.md with its error; with none left
+    the demo exits non-zero instead of drawing empty figures."""
+    import importlib.util
+    from taisph.errors import ParticleEscapeError
+    spec = importlib.util.spec_from_file_location("plate_demo", ROOT / "demos" / "plate_impact.py")
+    demo = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(demo)
+
+    def escape(a, scene, out, label):
+        raise ParticleEscapeError("a particle left the domain", step=760, time=3.947)
+    monkeypatch.setattr(demo, "run_variant", escape)
+    monkeypatch.setattr(demo.taisph, "init", lambda **kw: None)   # the session's runtime stays
+    with pytest.raises(SystemExit, match="every variant failed"):
+        demo.main(["--quick", "--no-render", "--out", str(tmp_path)])
+    text = (tmp_path / "summary.md").read_text()
+    assert "Failed runs" in text and "ParticleEscapeError at step 760, t = 3.947 s" in text
+    assert set(json.loads((tmp_path / "summary.json").read_text())["failed"]) == {"corrected", "standard"}
+
+
 def test_quick_demo_writes_every_output(tmp_path):
     pytest.importorskip("matplotlib", reason="the demo's figures need matplotlib: pip install -e '.[render]'")
     out = tmp_path / "pi"
