@@ -222,15 +222,18 @@ def test_quick_demo_writes_every_output(tmp_path):
     assert len(pics) == 12, pics   # 3 times x 2 fields x 2 views
 
 
-# -- the physical checks of issue 5 on the 2D strip (slow: about a minute) --------------------------------------
+# -- the physical checks of issue 5 on the 2D strip (slow: about three minutes) --------------------------------
 # No measured series of this case is public; the bounds are the reference notes' (tests/data/README.md):
-# peaks in 0.3-10 kPa, repeating at T within 1 %, onsets lagging row to row by about x / c.
+# peaks in 0.3-10 kPa, repeating at T within 1 %, onsets lagging row to row by about x / c. The strip is run at
+# dx = 0.04 m to 16 s (seven waves). At the paper's dx = 0.05 m the 3.75 cm gap is under one spacing and one
+# sensor of five saw only two of four waves (191 Pa); at dx = 0.025 m a particle thrown up at the plate's
+# leading edge leaves the grid at 7.5 s at two threads (docs/stability.md item 15), though not at one.
 
 @pytest.fixture(scope="module")
 def plate_2d(tmp_path_factory):
     import taisph
     from taisph.impact import plate_summary
-    sc = quiet(dim=2, dx=0.05, t_end=12.0)
+    sc = quiet(dim=2, dx=0.04, t_end=16.0)
     path = tmp_path_factory.mktemp("plate") / "plate.h5"
     taisph.Simulation(sc).run(out=path)
     return plate_summary(taisph.read_run(path))
@@ -238,24 +241,26 @@ def plate_2d(tmp_path_factory):
 
 @pytest.mark.slow
 def test_2d_plate_significant_peaks_lie_in_the_sanity_band(plate_2d):
-    assert plate_2d["windows"] >= 4
+    assert plate_2d["windows"] >= 6
     peaks = [e["sensor"]["significant"] for e in plate_2d["sensors"].values()]
-    assert all(300.0 <= p <= 10_000.0 for p in peaks), peaks       # measured 1.2-2.3 kPa
-    # the paper's estimate and the Shepard probe agree within a factor of 2 at every sensor (measured 3-30 %)
+    assert all(300.0 <= p <= 10_000.0 for p in peaks), peaks       # measured 0.83-3.9 kPa
+    # the paper's estimate and the Shepard probe agree within a factor of 2 at every sensor (measured 13-20 %)
     for e in plate_2d["sensors"].values():
         assert 0.5 < e["sensor"]["significant"] / e["probe"]["significant"] < 2.0
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured: the uplift peaks repeat every 1.372 s, 2.0 % short of T = 1.4 s "
-                                       "(1 % bound), with four waves at dx = 0.05 m")
-def test_2d_plate_uplift_repeats_at_the_wave_period(plate_2d):
+@pytest.mark.xfail(strict=True, reason="measured: the sensors' peaks repeat every 1.377 s (median) and the uplift's "
+                                       "every 1.384 s, 1.6 and 1.1 % short of T = 1.4 s (1 % bound), over seven "
+                                       "waves at dx = 0.04 m")
+def test_2d_plate_peaks_repeat_at_the_wave_period(plate_2d):
+    assert plate_2d["sensor_period"] == pytest.approx(plate_2d["T"], rel=0.01)
     assert plate_2d["uplift_period"] == pytest.approx(plate_2d["T"], rel=0.01)
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured: rows 1-4 lag row 0 by 18, 61, 92, 205 ms against x/c = 73, 146, "
-                                       "219, 292 ms: the onset runs ahead of the crest (row 1 by 75 %)")
+@pytest.mark.xfail(strict=True, reason="measured: rows 1-4 lag row 0 by 5, 115, 109, 137 ms against x/c = 73, "
+                                       "146, 219, 292 ms: the onset runs ahead of the crest (row 1 by 93 %)")
 def test_2d_plate_onset_lags_follow_the_phase_speed(plate_2d):
     for row, v in plate_2d["row_lags"].items():
         if row > 0:
