@@ -1,6 +1,6 @@
 """Regular waves slamming the underside of a horizontal plate: the case of Sec. 3.2 of Zheng et al. (2014).
 
-    python demos/plate_impact.py                  # coarse (dx = 8 cm, whole width, to 12 s): ~15 min on 2 cores
+    python demos/plate_impact.py                  # coarse (dx = 8 cm, whole width, to 12 s): under 30 min on 2 cores
     python demos/plate_impact.py --quick          # dx = 10 cm, half width, to 3.6 s: every output (minutes)
     python demos/plate_impact.py --paper          # the paper's dx = 5 cm, 40 s (hours on a CPU; use a GPU)
     python demos/plate_impact.py --dx 0.05 --t-end 14 --symmetry --variants corrected --out runs/pi
@@ -64,7 +64,8 @@ def parse(argv=None):
     a.dx = preset["dx"] if a.dx is None else a.dx
     a.t_end = preset["t_end"] if a.t_end is None else a.t_end
     a.ramp = preset["ramp"]
-    a.width = preset["width"] if a.width is None else a.width
+    if a.width is None:   # the quick preset's 1.0 m is 10 of its dx; another dx takes the scene's default
+        a.width = preset["width"] if a.dx == preset["dx"] else None
     a.symmetry = a.symmetry or a.quick  # the smoke run is the cheaper half model; it exercises the mirror twins
     a.variants = [v.strip() for v in a.variants.split(",") if v.strip()]
     return a, ap
@@ -284,7 +285,7 @@ def main(argv=None):
         try:
             paths[v], runs[v], costs[v] = run_variant(a, scene, out, v)
         except SimulationError as e:   # the run file is left readable, marked with the error; go on without it
-            failed[v] = f"{type(e).__name__} at step {e.step}, t = {e.time:.3f} s: {e}"
+            failed[v] = f"{type(e).__name__}: {e}"   # the message says the step, time and where
             print(f"[{v}] failed: {failed[v]} (its run file {out / f'{v}.h5'} keeps everything up to then)",
                   file=sys.stderr)
             continue

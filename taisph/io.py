@@ -233,9 +233,14 @@ def _read_run(path) -> Run:
     with f:
         attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
         try:
-            scene = Scene.from_json(attrs["scene"])
+            scene = Scene.from_json(attrs["scene"], check_lattice=False)
         except ValueError as e:
             raise ValueError(f"{path}: its scene does not parse ({e})") from e
+        problem = scene.lattice_problem()
+        if problem:  # written before Scene refused such tanks (2026-12-15): readable, but say what it ran
+            import warnings
+            warnings.warn(f"{path}: {problem} (this run was made with that gap; rerun it with a whole-dx tank)",
+                          UserWarning, stacklevel=3)
         steps = _series(f["steps"])
         probes = _series(f["probes"])
         gauges = _series(f["gauges"]) if "gauges" in f else {}

@@ -5,11 +5,15 @@ The vertical axis is the last one (y in 2D, z in 3D); gravity acts along its neg
 """
 from __future__ import annotations
 
+import contextvars
 import json
 import math
 from dataclasses import asdict, dataclass, field, fields, replace
 
 import numpy as np
+
+# Scene.from_dict(check_lattice=False) reads run files written before the whole-dx rule (2026-12-15)
+_CHECK_LATTICE = contextvars.ContextVar("taisph_check_lattice", default=True)
 
 VARIANTS = {
     "standard": "plain kernel gradient (Shao & Lo 2003)",
@@ -443,15 +447,10 @@ class Scene:
         if min(self.tank.size) < 4 * dx:
             raise ValueError(f"the tank interior {self.tank.size} m is under 4 dx = {4 * dx:g} m along an axis: "
                              f"use dx <= {min(self.tank.size) / 4:g} m")
-        for a, side in enumerate(self.tank.size[:-1]):   # the open top needs no wall: only the horizontal axes
-            n = side / dx
-            if abs(n - round(n)) > 1e-6 * max(1.0, n):
-                lo_n, hi_n = math.floor(n), math.ceil(n)
-                raise ValueError(f"the tank interior is {side:g} m along {'xy'[a]}, {n:.3f} spacings of dx = {dx:g} m: "
-                                 f"the far wall's lattice would stand {(n - lo_n) * dx:.4f} m further from the "
-                                 f"water's last row than dx, a gap the water collapses into (measured: 4.7 m/s "
-                                 f"within 0.1 s); use a whole number of spacings, e.g. "
-                                 f"{lo_n * dx:.6g} or {hi_n * dx:.6g} m")
+        if _CHECK_LATTICE.get():
+            problem = self.lattice_problem()
+            if problem:
+                raise ValueError(problem)
         for i, b in enumerate(self.fluid):
             if not self.tank.contains_box(b, tol):
                 raise ValueError(f"fluid[{i}] {b.lo}-{b.hi} lies outside the tank interior "
@@ -619,13 +618,21 @@ class Scene:
         return json.dumps(self.to_dict(), sort_keys=True)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Scene":
+    def from_dict(cls, d: dict, *, check_lattice: bool = True) -> "Scene":
         known = {f.name for f in fields(cls)}
         unknown = set(d) - known
         if unknown:
             raise ValueError(f"scene dictionary has unknown keys {sorted(unknown)}")
         d = dict(d)
         d["tank"] = Tank(**d["tank"])
+        token = _CHECK_LATTICE.set(check_lattice)
+        try:
+            return cls._from_parts(d)
+        finally:
+            _CHECK_LATTICE.reset(token)
+
+    @classmethod
+    def _from_parts(cls, d: dict) -> "Scene":
         d["fluid"] = tuple(FluidBlock(**b) for b in d["fluid"])
         d["solids"] = tuple(SolidBox(**b) for b in d.get("solids", ()))
         d["probes"] = tuple(PressureProbe(**p) for p in d.get("probes", ()))
@@ -649,5 +656,21 @@ class Scene:
         return cls(**d)
 
     @classmethod
-    def from_json(cls, text: str) -> "Scene":
-        return cls.from_dict(json.loads(text))
+    def from_json(cls, text: str, *, check_lattice: bool = True) -> "Scene":
+        return cls.from_dict(json.loads(text), check_lattice=check_lattice)
+
+    def lattice_problem(self) -> str | None:
+        """Why the tank's lattice would leave a gap, or None: each horizontal side must be a whole number of dx
+        (the lattice holds floor(side / dx + 1e-9) sites, geometry._axis_sites, and the far wall starts at the
+        side, so a remainder lies between the water's last row and that wall, and the water collapses into it;
+        the open top needs no wall)."""
+        dx = self.dx
+        for a, side in enumerate(self.tank.size[:-1]):
+            n = side / dx
+            if abs(n - round(n)) > 1e-9:
+                lo_n = math.floor(n + 1e-9)
+                return (f"the tank interior is {side:.10g} m along {'xy'[a]}, {n:.6f} spacings of dx = {dx:g} m: the "
+                        f"far wall's lattice would stand {(n - lo_n) * dx:.4g} m further from the water's last row "
+                        f"than dx, a gap the water collapses into; use a whole number of spacings, e.g. "
+                        f"{lo_n * dx:.6g} or {(lo_n + 1) * dx:.6g} m")
+        return None

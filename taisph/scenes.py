@@ -79,6 +79,12 @@ def dam_break(dim: int = 2, a: float = 0.146, dx: float | None = None, width: fl
     dx = a / 20 if dx is None else dx
     if not (isinstance(dx, (int, float)) and 0 < dx <= a / 4):
         raise ValueError(f"dx={dx!r} must resolve the column a = {a} m with at least 4 particles: use dx <= {a / 4:g}")
+    n_a = a / dx
+    if abs(4 * n_a - round(4 * n_a)) > 1e-9:   # the tank is 4a long: a gap at the far wall otherwise
+        k = max(4, round(n_a))
+        raise ValueError(f"dx={dx!r} is a / {n_a:.4f}: the tank's 4a = {4 * a:g} m is then no whole number of "
+                         f"spacings and the far wall would stand off the water; use dx = a / n, e.g. a / {k} = "
+                         f"{a / k:.6g} m")
     g = (material or Fluid()).g
     if t_end is None:
         t_end = 3.5 / (2 * g / a) ** 0.5 if g > 0 else 1.0
@@ -274,14 +280,16 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
             ramp_periods=ramp_periods, t_end=t_end)
     if width is None:
         width = 2 * math.floor(0.75 / dx + 0.5) * dx if dim == 3 and isinstance(dx, (int, float)) and dx > 0 else 1.5
-    elif dim == 3 and isinstance(dx, (int, float)) and dx > 0:
-        halves = width / (2 * dx)
-        if abs(halves - round(halves)) > 1e-6 * max(1.0, halves):
-            lo_n = max(1, math.floor(halves))
-            raise ValueError(f"width={width!r} m is {2 * halves:.3f} spacings of dx = {dx:g} m: the flume and its half "
-                             f"(symmetry) must be whole numbers of dx, or the water collapses into a gap at the far "
-                             f"wall; use an even number of spacings, e.g. {2 * lo_n * dx:.6g} or "
-                             f"{2 * (lo_n + 1) * dx:.6g} m, or width=None")
+    elif dim == 3 and isinstance(dx, (int, float)) and dx > 0 and isinstance(width, (int, float)):
+        step = 2 * dx if symmetry else dx   # the modelled half must be whole too
+        n = width / step
+        if abs(n - round(n)) > 5e-10:
+            lo_n = max(1, math.floor(n + 5e-10))
+            what = "its half (symmetry=True) must be a whole number of dx" if symmetry else \
+                "the flume must be a whole number of dx"
+            raise ValueError(f"width={width!r} m is {width / dx:.3f} spacings of dx = {dx:g} m: {what}, or the water "
+                             f"collapses into a gap at the far wall; use e.g. {lo_n * step:.6g} or "
+                             f"{(lo_n + 1) * step:.6g} m, or width=None")
     clearance = 0.3 * H if clearance is None else clearance
     if not (isinstance(clearance, (int, float)) and clearance > 0):
         raise ValueError(f"clearance={clearance!r} puts the plate's underside at or below still water: this scene "

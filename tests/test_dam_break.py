@@ -9,9 +9,9 @@ Z_sim(T - 0.2). Without the shift the simulated front leads by 13-20 %; it agree
 MPS computation (tests/data) without any shift, and its speed is converged in dx (docs/stability.md).
 
 Koshizuka & Oka's experiment has two public digitisations (tests/data/README.md), and they disagree by more
-than the 10 % tolerance: PySPH's (9 points) against DualSPHysics' (15 points) reads -4 % at T = 1.15-1.54, then
-+2, +8, +11 and +7 % at T = 1.94, 2.32, 2.72 and 3.10. DualSPHysics' runs within 3 % of Martin & Moyce's
-a = 1.125 in series over 1 <= T <= 3 and its front speed dZ/dT settles at 1.3-1.4 after T = 2.3 (about Martin &
+than the 10 % tolerance: PySPH's (9 points) lie 4-5 % ahead of DualSPHysics' (15 points) at T = 1.15-1.54,
+then 2, 7, 10 and 7 % behind at T = 1.94, 2.32, 2.72 and 3.10. DualSPHysics' runs within 3 % of Martin & Moyce's
+a = 1.125 in series over 1 <= T <= 3 and its front speed dZ/dT is 1.3-1.5 after T = 2 (about Martin &
 Moyce's and the shallow-water tip's sqrt(2) in these units); PySPH's slows to 0.9-1.0 over 1.9-2.7 and then
 jumps to 1.65. Which one is faithful to the paper's figure cannot be told from here, so both are tested: the
 front against DualSPHysics' must hold the bound, the strict xfail against PySPH's records where it does not.
@@ -80,7 +80,7 @@ def test_2d_front_within_ten_percent_of_martin_moyce(fronts, n):
 @pytest.mark.parametrize("n", [20, 40])
 @pytest.mark.xfail(strict=True, reason="measured: within 10 % of PySPH's digitisation of Koshizuka & Oka up to "
                    "T = 2.32 (7.5 % at most), but 14.2 % (a/dx = 20) and 11.6 % (40) at T = 2.72, where that "
-                   "digitisation's front slows (dZ/dT 1.0 against Martin & Moyce's 1.28) and lies 11 % behind "
+                   "digitisation's front slows (dZ/dT 1.0 against Martin & Moyce's 1.28) and lies 10 % behind "
                    "DualSPHysics' digitisation of the same experiment; see docs/stability.md")
 def test_2d_front_within_ten_percent_of_koshizuka_oka_pysph_digitisation(fronts, n):
     T, Z = fronts[n]

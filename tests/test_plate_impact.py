@@ -128,8 +128,8 @@ def test_incident_wave_at_the_plate_meets_the_flume_tolerances(tmp_path, predict
     (dict(dx=0.075), "does not divide the depth"),   # the water would stand 0.825 m deep
     (dict(symmetry=True, sensors=((0.1, 0.0),)), "needs the paper's layout"),
     (dict(wall_rows="fluid"), "needs wall_rows='extrapolated'"),
-    (dict(width=1.45), "29.000 spacings.*even number of spacings, e.g. 1.4 or 1.5 m"),  # whole, but its half is not
-    (dict(width=1.5, dx=0.08), "18.750 spacings of dx = 0.08 m"),
+    (dict(width=1.45, symmetry=True), "29.000 spacings.*its half.*e.g. 1.4 or 1.5 m"),  # whole, its half is not
+    (dict(width=1.5, dx=0.08), "18.750 spacings of dx = 0.08 m: the flume must be a whole number of dx"),
 ])
 def test_bad_input_is_refused_before_compute(kw, match):
     with pytest.raises(ValueError, match=match):
@@ -188,7 +188,7 @@ def test_demo_reports_a_failed_variant_and_exits_non_zero_when_none_is_left(tmp_
     with pytest.raises(SystemExit, match="every variant failed"):
         demo.main(["--quick", "--no-render", "--out", str(tmp_path)])
     text = (tmp_path / "summary.md").read_text()
-    assert "Failed runs" in text and "ParticleEscapeError at step 760, t = 3.947 s" in text
+    assert "Failed runs" in text and "ParticleEscapeError: a particle left the domain at step 760, t = 3.947 s" in text
     assert set(json.loads((tmp_path / "summary.json").read_text())["failed"]) == {"corrected", "standard"}
 
 

@@ -47,6 +47,15 @@ def number(lo, hi):
     return st.one_of(st.floats(lo, hi), edge)
 
 
+def whole(value, dx, n=1):
+    """`value` rounded to a whole number of n dx (Scene refuses tank sides that are not), edge values left as
+    they are."""
+    if not (isinstance(value, float) and math.isfinite(value) and value > 0 and isinstance(dx, float)
+            and math.isfinite(dx) and dx > 0):
+        return value
+    return max(1, round(value / (n * dx))) * n * dx
+
+
 def check_scene(make):
     """Call `make`; a ValueError must carry a message; a scene must round-trip and build finite particles."""
     with warnings.catch_warnings():
@@ -81,6 +90,7 @@ def check_scene(make):
 def test_hydrostatic_builds_or_refuses(dim, p):
     k = p.pop("k")
     dx = p["depth"] / k if math.isfinite(p["depth"]) and math.isfinite(k) and k != 0 else k
+    p["length"] = whole(p["length"], dx)
     check_scene(lambda: scenes.hydrostatic(dim=dim, dx=dx, width=p["length"], max_particles=CAP, **p))
 
 
@@ -89,7 +99,9 @@ def test_hydrostatic_builds_or_refuses(dim, p):
        variant=st.sampled_from(["corrected", "corrected", "standard", "magic"]))
 def test_dam_break_builds_or_refuses(dim, p, variant):
     k = p.pop("k")
+    k = float(round(k)) if math.isfinite(k) and k >= 1 else k   # a / dx whole, so that the tank's 4a is too
     dx = p["a"] / k if math.isfinite(p["a"]) and math.isfinite(k) and k != 0 else k
+    p["width"] = whole(p["width"], dx)
     check_scene(lambda: scenes.dam_break(dim=dim, dx=dx, variant=variant, max_particles=CAP, **p))
 
 
@@ -99,6 +111,7 @@ def test_dam_break_builds_or_refuses(dim, p, variant):
        absorber=st.sampled_from(["damping", "damping", "slope", "beach"]))
 def test_wave_flume_builds_or_refuses(dim, n_depth, p, absorber):
     dx = p["depth"] / n_depth if math.isfinite(p["depth"]) else p["depth"]
+    p["width"] = whole(p["width"], dx)
     check_scene(lambda: scenes.wave_flume(dim=dim, dx=dx, absorber=absorber, gauges=(1.0,), max_particles=CAP,
                                           **p))
 
@@ -108,6 +121,7 @@ def test_wave_flume_builds_or_refuses(dim, n_depth, p, absorber):
                                                plate_width=(0.3, 0.8), width=(0.8, 1.5)),
        symmetry=st.booleans(), thickness=st.sampled_from([None, 0.2, 0.25, 0.1]))
 def test_plate_impact_builds_or_refuses(dim, p, symmetry, thickness):
+    p["width"] = whole(p["width"], 0.1, n=2)
     check_scene(lambda: scenes.plate_impact(dim=dim, dx=0.1, symmetry=symmetry, thickness=thickness,
                                             max_particles=CAP, **p))
 

@@ -29,7 +29,8 @@ def test_named_scene_round_trips_through_json(dim):
     (dict(fluid=(FluidBlock((0, 0), (1.2, 0.5)),)), "outside the tank interior"),
     (dict(fluid=(FluidBlock((0, 0), (1, 0.5)),), solids=(SolidBox((0.4, 0.2), (0.6, 0.3)),)), "overlaps solids"),
     (dict(dx=0.3), "under 4 dx"),
-    (dict(tank=Tank((0, 0), (1.02, 1))), "1.02 m along x, 20.400 spacings of dx = 0.05 m.*1 or 1.05 m"),
+    (dict(tank=Tank((0, 0), (1.02, 1))), "1.02 m along x, 20.400000 spacings of dx = 0.05 m.*1 or 1.05 m"),
+    (dict(tank=Tank((0, 0), (1 - 1e-7, 1))), "19.999998 spacings.*0.95 or 1 m"),   # short by 1e-7: a whole gap
     (dict(dim=3, tank=Tank((0, 0, 0), (1, 0.33, 1)), fluid=(FluidBlock((0, 0, 0), (1, 0.33, 0.5)),)),
      "0.33 m along y.*a gap the water collapses into"),
     (dict(fluid=(FluidBlock((0, 0), (1, 0.06)),)), "too coarse to resolve"),
@@ -43,6 +44,26 @@ def test_named_scene_round_trips_through_json(dim):
 def test_bad_scene_raises_a_clear_value_error(bad, match):
     with pytest.raises(ValueError, match=match):
         base(**bad)
+
+
+def test_a_dam_break_whose_spacing_does_not_divide_its_tank_is_refused():
+    with pytest.raises(ValueError, match=r"a / 14.6000: the tank's 4a = 0.584 m .* a / 15"):
+        scenes.dam_break(dx=0.01)
+    assert scenes.dam_break(dx=0.146 / 15).tank.size[0] == pytest.approx(0.584)
+
+
+def test_a_run_file_scene_with_a_gap_still_reads_and_says_so():
+    """Run files written before the whole-dx rule (2026-12-15) read back with check_lattice=False (read_run
+    does so and warns); building such a scene afresh is refused."""
+    good = base(tank=Tank((0, 0), (1, 1)))
+    text = good.to_json().replace('"hi": [1, 1]', '"hi": [1.02, 1]').replace('"hi": [1.0, 1.0]', '"hi": [1.02, 1.0]')
+    assert "1.02" in text
+    with pytest.raises(ValueError, match="1.02 m along x"):
+        Scene.from_json(text)
+    old = Scene.from_json(text, check_lattice=False)
+    assert "20.4" in old.lattice_problem() and good.lattice_problem() is None
+    with pytest.raises(ValueError, match="1.02 m along x"):   # the flag does not leak out of from_json
+        Scene.from_json(text)
 
 
 @pytest.mark.parametrize("bad,match", [
