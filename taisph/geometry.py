@@ -25,7 +25,7 @@ import numpy as np
 from .errors import CapacityError
 from .kernels import SUPPORT, lattice_kernel_sum, lattice_offsets, w_np
 from .kinds import Kind
-from .scene import Scene
+from .scene import LATTICE_TOL, Scene
 
 
 @dataclass
@@ -53,7 +53,7 @@ class ParticleData:
 
 def _axis_sites(lo: float, hi: float, dx: float, layers_lo: int, layers_hi: int):
     """Site centres along one axis and a mask of those inside [lo, hi]."""
-    n_in = int(math.floor((hi - lo) / dx + 1e-9))
+    n_in = int(math.floor((hi - lo) / dx + LATTICE_TOL))
     inner = lo + (np.arange(n_in) + 0.5) * dx
     below = lo - (np.arange(layers_lo)[::-1] + 0.5) * dx
     above = hi + (np.arange(layers_hi) + 0.5) * dx

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
+import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
@@ -238,7 +239,6 @@ def _read_run(path) -> Run:
             raise ValueError(f"{path}: its scene does not parse ({e})") from e
         problem = scene.lattice_problem()
         if problem:  # written before Scene refused such tanks (2026-12-15): readable, but say what it ran
-            import warnings
             warnings.warn(f"{path}: {problem} (this run was made with that gap; rerun it with a whole-dx tank)",
                           UserWarning, stacklevel=3)
         steps = _series(f["steps"])

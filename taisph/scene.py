@@ -15,6 +15,17 @@ import numpy as np
 # Scene.from_dict(check_lattice=False) reads run files written before the whole-dx rule (2026-12-15)
 _CHECK_LATTICE = contextvars.ContextVar("taisph_check_lattice", default=True)
 
+# The lattice along a side holds floor(side / dx + LATTICE_TOL) sites (geometry._axis_sites): a side within this
+# many spacings of a whole number is whole.
+LATTICE_TOL = 1e-9
+
+
+def whole_spacings(length: float, step: float) -> int | None:
+    """length / step when that is a whole number to the lattice's tolerance, else None."""
+    n = length / step
+    k = round(n)
+    return k if abs(n - k) <= LATTICE_TOL else None
+
 VARIANTS = {
     "standard": "plain kernel gradient (Shao & Lo 2003)",
     "corrected": "Khayyer's corrected kernel gradient L_i grad W, Eqs. (16)-(19) of Zheng et al. 2014",
@@ -619,12 +630,8 @@ class Scene:
 
     @classmethod
     def from_dict(cls, d: dict, *, check_lattice: bool = True) -> "Scene":
-        known = {f.name for f in fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(f"scene dictionary has unknown keys {sorted(unknown)}")
-        d = dict(d)
-        d["tank"] = Tank(**d["tank"])
+        """The scene of `d` (to_dict's form). check_lattice=False accepts a tank whose sides are no whole number
+        of dx (lattice_problem), as run files written before that rule hold."""
         token = _CHECK_LATTICE.set(check_lattice)
         try:
             return cls._from_parts(d)
@@ -633,6 +640,12 @@ class Scene:
 
     @classmethod
     def _from_parts(cls, d: dict) -> "Scene":
+        known = {f.name for f in fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"scene dictionary has unknown keys {sorted(unknown)}")
+        d = dict(d)
+        d["tank"] = Tank(**d["tank"])
         d["fluid"] = tuple(FluidBlock(**b) for b in d["fluid"])
         d["solids"] = tuple(SolidBox(**b) for b in d.get("solids", ()))
         d["probes"] = tuple(PressureProbe(**p) for p in d.get("probes", ()))
@@ -661,14 +674,13 @@ class Scene:
 
     def lattice_problem(self) -> str | None:
         """Why the tank's lattice would leave a gap, or None: each horizontal side must be a whole number of dx
-        (the lattice holds floor(side / dx + 1e-9) sites, geometry._axis_sites, and the far wall starts at the
-        side, so a remainder lies between the water's last row and that wall, and the water collapses into it;
-        the open top needs no wall)."""
+        (whole_spacings; the far wall starts at the side, so a remainder lies between the water's last row and
+        that wall, and the water collapses into it; the open top needs no wall)."""
         dx = self.dx
         for a, side in enumerate(self.tank.size[:-1]):
-            n = side / dx
-            if abs(n - round(n)) > 1e-9:
-                lo_n = math.floor(n + 1e-9)
+            if whole_spacings(side, dx) is None:
+                n = side / dx
+                lo_n = math.floor(n + LATTICE_TOL)
                 return (f"the tank interior is {side:.10g} m along {'xy'[a]}, {n:.6f} spacings of dx = {dx:g} m: the "
                         f"far wall's lattice would stand {(n - lo_n) * dx:.4g} m further from the water's last row "
                         f"than dx, a gap the water collapses into; use a whole number of spacings, e.g. "

@@ -5,8 +5,8 @@ import math
 
 import numpy as np
 
-from .scene import (DampingZone, FluidBlock, Fluid, ForceGauge, Numerics, PressureProbe, Scene, Sensor, Slope,
-                    SolidBox, SurgeFront, Tank, WaveGauge, WaveMaker)
+from .scene import (LATTICE_TOL, DampingZone, FluidBlock, Fluid, ForceGauge, Numerics, PressureProbe, Scene, Sensor,
+                    Slope, SolidBox, SurgeFront, Tank, WaveGauge, WaveMaker, whole_spacings)
 
 
 def _finite(**values):
@@ -79,8 +79,8 @@ def dam_break(dim: int = 2, a: float = 0.146, dx: float | None = None, width: fl
     dx = a / 20 if dx is None else dx
     if not (isinstance(dx, (int, float)) and 0 < dx <= a / 4):
         raise ValueError(f"dx={dx!r} must resolve the column a = {a} m with at least 4 particles: use dx <= {a / 4:g}")
-    n_a = a / dx
-    if abs(4 * n_a - round(4 * n_a)) > 1e-9:   # the tank is 4a long: a gap at the far wall otherwise
+    if whole_spacings(4 * a, dx) is None:   # the tank is 4a long: a gap at the far wall otherwise
+        n_a = a / dx
         k = max(4, round(n_a))
         raise ValueError(f"dx={dx!r} is a / {n_a:.4f}: the tank's 4a = {4 * a:g} m is then no whole number of "
                          f"spacings and the far wall would stand off the water; use dx = a / n, e.g. a / {k} = "
@@ -282,9 +282,8 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
         width = 2 * math.floor(0.75 / dx + 0.5) * dx if dim == 3 and isinstance(dx, (int, float)) and dx > 0 else 1.5
     elif dim == 3 and isinstance(dx, (int, float)) and dx > 0 and isinstance(width, (int, float)):
         step = 2 * dx if symmetry else dx   # the modelled half must be whole too
-        n = width / step
-        if abs(n - round(n)) > 5e-10:
-            lo_n = max(1, math.floor(n + 5e-10))
+        if whole_spacings(width, step) is None:
+            lo_n = max(1, math.floor(width / step + LATTICE_TOL))
             what = "its half (symmetry=True) must be a whole number of dx" if symmetry else \
                 "the flume must be a whole number of dx"
             raise ValueError(f"width={width!r} m is {width / dx:.3f} spacings of dx = {dx:g} m: {what}, or the water "
