@@ -30,6 +30,10 @@ class ParticleEscapeError(SimulationError):
     """A particle left the neighbour-search grid (it escaped the domain)."""
 
 
+class TimeStepCollapseError(SimulationError):
+    """The CFL time step fell under Numerics.dt_floor times its other limits: a particle ran away."""
+
+
 class PressureSolveError(SimulationError):
     """The pressure Poisson solve did not reach its tolerance within the iteration cap."""
 

@@ -324,6 +324,8 @@ class Numerics:
     courant: float = 0.2                # dt <= courant * h / u_max
     force_factor: float = 0.075         # dt <= force_factor * sqrt(h / g)
     dt_max: float | None = None         # s, optional hard cap on the time step
+    dt_floor: float = 0.01              # a CFL step under this fraction of the other limits (force, viscous,
+    #                                     dt_max) stops the run with TimeStepCollapseError (0: off)
     cg_tol: float = 1e-6                # relative residual ||b - A p|| / ||b|| of the pressure solve
     cg_max_iter: int = 2000             # iteration cap; a solve that reaches it raises PressureSolveError
     cg_preconditioner: str = "jacobi"   # "jacobi" (A's diagonal) or "multilevel" (taisph.multilevel: additive
@@ -389,6 +391,9 @@ class Numerics:
                 isinstance(self.divergence_threshold, (int, float)) and 0 < self.divergence_threshold < 3):
             raise ValueError(f"Numerics.divergence_threshold={self.divergence_threshold!r} must be in (0, 3) (div r "
                              f"is 2 in the bulk in 2D, 3 in 3D; Lee et al. 2008 use 1.5 and 2.4), or None for those")
+        if not (isinstance(self.dt_floor, (int, float)) and 0 <= self.dt_floor < 1):
+            raise ValueError(f"Numerics.dt_floor={self.dt_floor!r} must be in [0, 1) (a fraction of the time step's "
+                             f"force, viscous and dt_max limits; 0 turns the guard off)")
         for name in ("density_relaxation", "wall_wet_ratio", "shifting", "artificial_viscosity", "headroom"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and 0 <= v < math.inf):

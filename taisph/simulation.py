@@ -19,10 +19,11 @@ import numpy as np
 import taichi as ti
 
 from .backend import ensure_init
-from .errors import NonFiniteError, PressureSolveError, SimulationError
+from .errors import NonFiniteError, PressureSolveError, SimulationError, TimeStepCollapseError
 from .geometry import build_particles, neighbours_per_particle
 from .grid import CellGrid, PairList
 from .integrator import Integrator, time_step
+from .kinds import Kind
 from .kernels import SUPPORT
 from .multilevel import MultilevelPreconditioner
 from .operators import Operators
@@ -147,9 +148,10 @@ class Simulation:
                          force_factor=num.force_factor)
 
     def step(self, dt: float | None = None) -> dict:
+        k, t = self.step_count + 1, self.t
         if dt is None:
             dt = self.next_dt()
-        k, t = self.step_count + 1, self.t
+            self._check_dt(dt, k, t)
         ops, ppe, integ = self.ops, self.ppe, self.integ
         c0 = _time.perf_counter()
         self.grid.bin(k, t)
@@ -258,6 +260,29 @@ class Simulation:
         acc[0] = a
         self.ppe.wall_acc[None] = acc
         return float(self.integ.place_moving_walls(s, u))
+
+    def _check_dt(self, dt: float, step: int, time: float):
+        """Stop a run whose CFL step has collapsed (Numerics.dt_floor): a particle that runs away shortens dt
+        towards zero over thousands of steps before it turns NaN (the a/dx = 80 dam break: dt under 1e-5 s
+        6,000 steps before a NonFiniteError, docs/stability.md)."""
+        num = self.scene.numerics
+        if num.dt_floor <= 0 or self._u_max <= 0:
+            return
+        other = time_step(h=self.h, courant=num.courant, u_max=0.0, g=self.scene.material.g,
+                          nu=self.scene.material.nu + self.scene.nu_artificial, dt_max=num.dt_max,
+                          force_factor=num.force_factor)
+        if dt >= num.dt_floor * other:
+            return
+        pt = self.particles
+        speed = np.linalg.norm(pt.get("v"), axis=1)
+        speed[pt.get("kind") != Kind.FLUID] = -1.0
+        i = int(np.argmax(speed))
+        raise TimeStepCollapseError(
+            f"the time step collapsed to dt = {dt:.3g} s, under dt_floor = {num.dt_floor:g} of its force/viscous "
+            f"limit {other:.3g} s: the CFL limit follows a particle at {speed[i]:.3g} m/s (a runaway; lower "
+            f"Numerics.dt_floor, or set it to 0, only if such speeds are physical)", step=step, time=time,
+            particle=int(pt.pid[i]), position=tuple(round(float(c), 6) for c in pt.x[i].to_numpy()),
+            speed=f"{speed[i]:.3g} m/s")
 
     def _check_finite(self, step, time, phase):
         bad = int(self.integ.bad_in[None]) or int(self.integ.bad[None])

@@ -8,7 +8,8 @@ import pytest
 
 import taisph
 from taisph import FluidBlock, Numerics, Scene, SolidBox, Tank, pressure
-from taisph.errors import NonFiniteError, PairCapacityError, ParticleEscapeError, PressureSolveError
+from taisph.errors import (NonFiniteError, PairCapacityError, ParticleEscapeError, PressureSolveError,
+                           TimeStepCollapseError)
 from taisph.kinds import Kind
 from taisph.simulation import Simulation
 from util import cli, small_tank
@@ -67,6 +68,25 @@ def test_nan_velocity_stops_with_the_particle_named(tmp_path):
     assert taisph.read_run(tmp_path / "nan.h5").attrs["status"] == "error"
 
 
+
+
+def test_a_collapsing_time_step_stops_the_run_and_names_the_fastest_particle(tmp_path):
+    """Numerics.dt_floor: a CFL step under that fraction of the other limits stops the run with
+    TimeStepCollapseError naming the fastest fluid particle, and the run file is marked. The floor is raised to
+    0.9 here so that the dam break's own front (faster than about 1.3 m/s at dx = a/10) trips it; the default
+    0.01 would need about 115 m/s, and the same run with it goes on past that time."""
+    a = 0.146
+    sim = Simulation(taisph.scenes.dam_break(dim=2, dx=a / 10, t_end=0.3, dt_floor=0.9))
+    with pytest.raises(TimeStepCollapseError, match="time step collapsed") as e:
+        sim.run(out=tmp_path / "fast.h5")
+    run = taisph.read_run(tmp_path / "fast.h5")
+    assert run.attrs["status"] == "error" and "TimeStepCollapseError" in run.attrs["error"]
+    speed = np.linalg.norm(run.final["v"], axis=1)
+    speed[run.final["kind"] != Kind.FLUID] = -1.0
+    assert e.value.where["particle"] == int(np.argmax(speed)) and speed.max() > 1.0
+    plain = Simulation(taisph.scenes.dam_break(dim=2, dx=a / 10, t_end=0.3))
+    plain.run(t_end=e.value.time + 0.02)
+    assert plain.t > e.value.time
 
 
 def _fault_at(sim, step, fault):
