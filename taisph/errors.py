@@ -38,5 +38,9 @@ class PressureSolveError(SimulationError):
     """The pressure Poisson solve did not reach its tolerance within the iteration cap."""
 
 
+class ParticleCapacityError(SimulationError, CapacityError):
+    """The particle fields cannot hold the mirror ghosts that the symmetry plane needs."""
+
+
 class PairCapacityError(SimulationError, CapacityError):
     """The neighbour list needs more pairs than were preallocated."""

@@ -117,6 +117,8 @@ def kernel_sums(targets: np.ndarray, sources: np.ndarray, h: float, dim: int, mo
 
 def build_particles(scene: Scene) -> ParticleData:
     """Generate the particles of a scene. Raises CapacityError before allocating too much."""
+    if scene.mirror:
+        return _mirrored_half(scene)
     dim, dx, h = scene.dim, scene.dx, scene.h
     est = estimate_particle_count(scene)
     if est > scene.numerics.max_particles:
@@ -210,6 +212,35 @@ def build_particles(scene: Scene) -> ParticleData:
     face = np.concatenate([np.zeros_like(x_fluid, dtype=np.float64), face_wall])
     return ParticleData(x=x, kind=kind, rho_ref=rho_ref, rho_open=rho_open, mass=mass, volume=mass / rho0,
                         face=face)
+
+
+def _mirrored_half(scene: Scene) -> ParticleData:
+    """Scene.mirror: generate the whole scene, the half and its reflection across y = tank.lo[1] (each box and its
+    mirror image on their own lattices, so the two halves match site for site), and keep the particles on the
+    scene's side. Wall densities, faces and kinds near the plane are then those of the whole scene; the other
+    side is made of mirror ghosts during the run (taisph.mirror)."""
+    from dataclasses import replace
+
+    level = scene.tank.lo[1]
+
+    def mirrored(b):
+        lo, hi = list(b.lo), list(b.hi)
+        lo[1], hi[1] = 2 * level - b.hi[1], 2 * level - b.lo[1]
+        return replace(b, lo=tuple(lo), hi=tuple(hi))
+
+    t = scene.tank
+    tank = replace(t, lo=(t.lo[0], 2 * level - t.hi[1]) + tuple(t.lo[2:]))
+    whole = replace(scene, tank=tank, fluid=tuple(scene.fluid) + tuple(mirrored(b) for b in scene.fluid),
+                    solids=tuple(scene.solids) + tuple(mirrored(b) for b in scene.solids), probes=(), gauges=(),
+                    fronts=(), sensors=(), forces=(), mirror=False,
+                    numerics=replace(scene.numerics, max_particles=2 * scene.numerics.max_particles))
+    data = build_particles(whole)
+    keep = data.x[:, 1] > level
+    if len(np.nonzero(keep)[0]) > scene.numerics.max_particles:
+        raise CapacityError(f"the scene has {int(keep.sum()):,} particles, above max_particles = "
+                            f"{scene.numerics.max_particles:,}: use a coarser dx or raise Numerics.max_particles")
+    return ParticleData(x=data.x[keep], kind=data.kind[keep], rho_ref=data.rho_ref[keep],
+                        rho_open=data.rho_open[keep], mass=data.mass, volume=data.volume, face=data.face[keep])
 
 
 def _solid_sites(lo, hi, dx, extra: int = 0):

@@ -186,7 +186,7 @@ class PairList:
         self.n_pairs = 0
 
     def _finish(self, step: int, time: float):
-        n = int(self.pt.n[None])
+        n = int(self.pt.rows[None])
         total = self.scan(self.count, self.start, n)
         if total > self.pair_capacity:
             need = math.ceil(total / max(n, 1))
@@ -228,7 +228,7 @@ class PairList:
 
     @ti.kernel
     def _cells_pass(self, grid: ti.template(), r2: float, write: ti.i32):
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             xi = self.pt.x[i]
             ci = grid.cell_coord(xi)
             k = 0
@@ -248,7 +248,7 @@ class PairList:
 
     @ti.kernel
     def _filter_pass(self, other: ti.template(), r2: float, write: ti.i32):
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             xi = self.pt.x[i]
             k = 0
             base = 0
@@ -261,7 +261,7 @@ class PairList:
 
     def to_sets(self) -> list[set]:
         """The list as Python sets of original particle ids, keyed by original id (for tests)."""
-        n = int(self.pt.n[None])
+        n = int(self.pt.rows[None])
         start = self.start.to_numpy()[: n + 1]
         j = self.j.to_numpy()[: start[n]]
         pid = self.pt.pid.to_numpy()[:n]

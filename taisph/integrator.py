@@ -33,7 +33,7 @@ class Integrator:
         dmax = 0.0
         self.bad[None] = 0
         self.bad_in[None] = 0
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             self.pt.x0[i] = self.pt.x[i]
             self.pt.v0[i] = self.pt.v[i]
             if not (self.pt.v[i].dot(self.pt.v[i]) + self.pt.x[i].dot(self.pt.x[i]) < FINITE_LIMIT):
@@ -54,7 +54,7 @@ class Integrator:
         """u^{n+1} = u* + dt acc (acc = pressure acceleration), r^{n+1} by Eq. (15); flags non-finite state."""
         self.bad[None] = 0
         self.bad_in[None] = 0
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             if self.pt.kind[i] == Kind.FLUID:
                 u = self.pt.v[i] + dt * self.pt.acc[i]
                 self.pt.v[i] = u
@@ -73,7 +73,7 @@ class Integrator:
         """Moving-wall (paddle) particles to x_rest + offset e_x with velocity speed e_x; returns the largest
         displacement."""
         dmax = 0.0
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             if self.pt.kind[i] == Kind.MOVING_WALL:
                 x = self.pt.x_rest[i]
                 x[0] += offset
@@ -89,7 +89,7 @@ class Integrator:
         """Damping zone (absorbing beach): fluid velocity with x0 < x multiplied by exp(-sigma dt),
         sigma = sigma_max ((x - x0)/(x1 - x0))^2 (grows smoothly from 0). Returns the particles damped."""
         count = 0
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             if self.pt.kind[i] == Kind.FLUID:
                 s = (self.pt.x[i][0] - x0) / (x1 - x0)
                 if s > 0.0:
@@ -101,7 +101,7 @@ class Integrator:
     @ti.kernel
     def max_speed(self) -> float:
         s = 0.0
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             if self.pt.kind[i] == Kind.FLUID:
                 ti.atomic_max(s, self.pt.v[i].norm())
         return s

@@ -43,6 +43,7 @@ STEP_COLUMNS = {
     "step": np.int64, "t": np.float64, "dt": np.float64, "cg_iters": np.int32, "cg_residual": np.float64,
     "n_unknown": np.int64, "max_speed": np.float64, "L_fallbacks": np.int64, "pair_fallbacks": np.int64,
     "rebuilds": np.int32, "wall_held": np.int64, "particle_held": np.int64, "anchored": np.int32,
+    "ghosts": np.int64, "folded": np.int32,
     "wall_neighbour": np.float64, "wall_operators": np.float64,
     "wall_pressure": np.float64, "wall_step": np.float64,
 }

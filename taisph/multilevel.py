@@ -61,9 +61,9 @@ class MultilevelPreconditioner:
         """Coarse diagonals of every level from the assembled PPE (A_ii = diag_i, A_ij = -c_ij)."""
         for o in range(self.size):
             self.dg[o] = 0.0
-        for i in range(self.pt.n[None]):  # decoded once a step, read by every pair and every CG iteration
+        for i in range(self.pt.rows[None]):  # decoded once a step, read by every pair and every CG iteration
             self.coord[i] = self.decode(self.grid.cell_of[i])
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             if self.pt.unknown[i]:
                 c = self.coord[i]
                 v = ti.Vector([self.ppe.diag[i]] * self.levels)
@@ -94,7 +94,7 @@ class MultilevelPreconditioner:
                 for lvl in ti.static(range(1, self.levels)):
                     ti.atomic_add(self.rs[self.index(c, lvl)], s)
         rz = 0.0
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             zi = 0.0
             if self.pt.unknown[i]:
                 zi = r[i] / self.ppe.diag[i]

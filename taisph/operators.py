@@ -62,7 +62,7 @@ class Operators:
     def density(self, pairs: ti.template(), out: ti.template()):
         """rho_i = sum_j m_j W_ij, self term included (Eq. 12), into rho and `out`; the sum over fluid particles
         alone into rho_fluid."""
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             w0 = w_cubic(0.0, self.h_inv, self.a_d)
             s = w0
             sf = 0.0
@@ -89,7 +89,7 @@ class Operators:
         gradient; the number of such particles is counted in `fallbacks`.
         """
         self.fallbacks[None] = 0
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             m = ti.Matrix.zero(float, self.dim, self.dim)
             xi = self.pt.x[i]
             for k in range(pairs.start[i], pairs.start[i + 1]):
@@ -116,7 +116,7 @@ class Operators:
         written into acc for fluid particles (walls: no-slip through u_j = wall velocity). The artificial
         viscosity nu_art (Scene.nu_artificial) adds to nu between fluid particles only: it damps disorder in the
         water without growing a boundary layer of its own on the bed."""
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             a = ti.Vector.zero(float, self.dim)
             if self.pt.kind[i] == Kind.FLUID:
                 xi, vi, rhoi = self.pt.x[i], self.pt.v[i], self.pt.rho[i]
@@ -142,7 +142,7 @@ class Operators:
         gradient, but at the free surface the truncated rho_i ~ 0.76 rho0 gives 1.3 g and the surface clumps.
         "hybrid": the difference form at PPE unknowns, -sum_j m (p_j - p_i)/rho_j^2 gradW~ at free-surface
         particles (there p_i = 0 and this is Eq. 18 itself)."""
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             a = ti.Vector.zero(float, self.dim)
             if self.pt.kind[i] == Kind.FLUID:
                 xi, pi, rhoi = self.pt.x[i], self.pt.p[i], self.pt.rho[i]
@@ -168,7 +168,7 @@ class Operators:
         max(0, -u.n - (gap - margin)/dt), is removed through acc (acc = pressure acceleration, u* in v, x = r*).
         Returns the number of fluid particles so held."""
         held = 0
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             if self.pt.kind[i] == Kind.FLUID:
                 u = self.pt.v[i] + dt * self.pt.acc[i]
                 du = ti.Vector.zero(float, self.dim)
@@ -199,7 +199,7 @@ class Operators:
         that once form at a free surface are not parted again. Jacobi-style through `du` (every pair read with
         the velocities before the rule); returns the number of fluid particles so held."""
         held = 0
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             d = ti.Vector.zero(float, self.dim)
             if self.pt.kind[i] == Kind.FLUID:
                 ui = self.pt.v[i] + dt * self.pt.acc[i]
@@ -218,14 +218,14 @@ class Operators:
                 if d.norm() > 0.0:
                     held += 1
             du[i] = d
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             self.pt.acc[i] += du[i] / dt
         return held
 
     @ti.kernel
     def scalar_gradient(self, pairs: ti.template(), f: ti.template(), out: ti.template()):
         """grad f_i = sum_j V_j (f_j - f_i) gradW~_ij: exact for a linear f with the corrected variant."""
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             g = ti.Vector.zero(float, self.dim)
             xi = self.pt.x[i]
             for k in range(pairs.start[i], pairs.start[i + 1]):
@@ -239,7 +239,7 @@ class Operators:
         dr_i = -D grad C_i, grad C_i = sum_j V_j grad W_ij, the tangential part only at and next to the free
         surface (Khayyer et al. 2017). Fluid positions move by dr_i; returns the largest |dr_i|."""
         dmax = 0.0
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             self.pt.acc[i] = ti.Vector.zero(float, self.dim)
             if self.pt.kind[i] == Kind.FLUID:
                 xi = self.pt.x[i]
@@ -258,6 +258,6 @@ class Operators:
                         dr -= dr.dot(n) * n
                 self.pt.acc[i] = dr
                 ti.atomic_max(dmax, dr.norm())
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             self.pt.x[i] += self.pt.acc[i]
         return dmax

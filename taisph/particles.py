@@ -2,6 +2,12 @@
 
 `PERSISTENT` properties carry state from one step to the next and are permuted together when particles are
 reordered by cell; the others are recomputed every step.
+
+rows[None] of the n[None] particles are the scene's own: every operator, the pressure solve and the integrator
+loop over those. The rest, [rows, n), are mirror ghosts (taisph.mirror, a symmetry plane): copies of particles
+near the plane, reflected across it and made again every step, which other particles see as neighbours but
+which have no equation of their own; `image[g]` is the particle ghost g copies (i for a particle of the scene).
+Host reads (`get`, `get_by_pid`) return the scene's own particles only.
 """
 
 import numpy as np
@@ -14,7 +20,7 @@ PERSISTENT = ("x", "v", "p", "rho_ref", "rho_open", "face", "x_rest", "kind", "p
 
 @ti.data_oriented
 class Particles:
-    def __init__(self, dim: int, capacity: int, previous_pressure: bool = False):
+    def __init__(self, dim: int, capacity: int, previous_pressure: bool = False, mirror: bool = False):
         if capacity < 1:
             raise ValueError(f"particle capacity {capacity} must be positive")
         self.dim, self.capacity = dim, capacity
@@ -40,7 +46,9 @@ class Particles:
         self.pid = scal(ti.i32)    # original particle index, stable across reorders
         self.unknown = scal(ti.i32)  # 1: pressure unknown of the PPE, 0: Dirichlet p = 0 (free surface)
         self.L = ti.Matrix.field(dim, dim, float, shape=capacity)  # correction matrix of Eq. (17)
-        self.n = ti.field(ti.i32, shape=())
+        self.n = ti.field(ti.i32, shape=())      # particles in the fields: the scene's own, then mirror ghosts
+        self.rows = ti.field(ti.i32, shape=())   # the scene's own particles (n without ghosts)
+        self.image = scal(ti.i32) if mirror else None  # mirror scenes: the particle each ghost copies
         self._tmp = {name: self._like(getattr(self, name)) for name in self.persistent}
 
     def _like(self, f):
@@ -54,6 +62,7 @@ class Particles:
         if n > self.capacity:
             raise ValueError(f"{n} particles exceed the capacity {self.capacity}")
         self.n[None] = n
+        self.rows[None] = n
         pad = self.capacity - n
 
         def padded(a, fill=0):
@@ -78,8 +87,9 @@ class Particles:
         return np.float64 if self.x.dtype == ti.f64 else np.float32
 
     def get(self, name: str) -> np.ndarray:
-        """A property of the active particles as a numpy array, in the current (cell-sorted) order."""
-        return getattr(self, name).to_numpy()[: self.n[None]]
+        """A property of the scene's particles (no mirror ghosts) as a numpy array, in the current (cell-sorted)
+        order."""
+        return getattr(self, name).to_numpy()[: self.rows[None]]
 
     def get_by_pid(self, name: str) -> np.ndarray:
         """A property in the original particle order (as generated)."""
@@ -92,12 +102,14 @@ class Particles:
         """Set a property of the active particles from an array in the original (generation) order."""
         f = getattr(self, name)
         a = f.to_numpy()
-        a[: self.n[None]] = np.asarray(values, a.dtype)[self.get("pid")]
+        a[: self.rows[None]] = np.asarray(values, a.dtype)[self.get("pid")]
         f.from_numpy(a)
 
     # -- reordering ----------------------------------------------------------------------------------------
     def permute(self, order):
-        """Reorder every persistent property so that new particle i is old particle order[i]."""
+        """Reorder every persistent property so that new particle i is old particle order[i] (no ghosts may be
+        present: they are made after the reorder)."""
+        assert self.n[None] == self.rows[None], "drop the mirror ghosts before reordering"
         for name in self.persistent:
             self._gather(self._tmp[name], getattr(self, name), order)
             self._copy(getattr(self, name), self._tmp[name])

@@ -92,6 +92,7 @@ class PressureSolver:
         self.rho0 = float(rho0)
         self.wet_ratio = float(wall_wet_ratio)
         self.contact = wall_wet == "contact"
+        self.mirror = particles.image is not None  # mirror ghosts (taisph.mirror) couple through their source
         if self.contact and not (dx > 0 and self.extrapolated):
             raise ValueError(f"wall_wet='contact' needs extrapolated wall rows and the particle spacing: "
                              f"wall_rows={wall_rows!r}, dx={dx!r}")
@@ -152,7 +153,7 @@ class PressureSolver:
     @ti.kernel
     def _classify(self, pairs: ti.template()) -> ti.i32:
         n_unknown = 0
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             u = 0
             if self.pt.kind[i] == Kind.FLUID or ti.static(not self.extrapolated):
                 if ti.static(self.divergence or self.geometric):
@@ -184,11 +185,14 @@ class PressureSolver:
                             if d.dot(d) < self.contact_r2:
                                 self.z[i] = 1.0
         if ti.static(self.contact):
-            for i in range(self.pt.n[None]):  # reads the fluid's scratch, writes only plate particles
+            for i in range(self.pt.rows[None]):  # reads the fluid's scratch, writes only plate particles
                 if self.pt.kind[i] == Kind.PLATE and self.pt.unknown[i] == 1:
                     touched = 0
                     for k in range(pairs.start[i], pairs.start[i + 1]):
-                        if self.z[pairs.j[k]] > 0.5:
+                        j = pairs.j[k]
+                        if ti.static(self.mirror):
+                            j = self.pt.image[j]
+                        if self.z[j] > 0.5:
                             touched = 1
                     if touched == 0:
                         self.pt.unknown[i] = 0
@@ -249,13 +253,13 @@ class PressureSolver:
 
     @ti.kernel
     def _divergence_of(self, pairs: ti.template(), out: ti.template()):
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             out[i] = self.position_divergence(pairs, i)
 
     def position_divergences(self, pairs):
         """div r of every particle (numpy, storage order): a diagnostic of the "divergence" detector."""
         self._divergence_of(pairs, self.ad)
-        return self.ad.to_numpy()[: self.pt.n[None]]
+        return self.ad.to_numpy()[: self.pt.rows[None]]
 
     @ti.func
     def rho_eff(self, j):
@@ -298,7 +302,7 @@ class PressureSolver:
         the PPE's weights), which keeps A symmetric. Wall-wall pairs then have c = 0.
         """
         self.fallbacks[None] = 0
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             xi = self.pt.x[i]
             wall_i = self.pt.kind[i] != Kind.FLUID
             dsum = 0.0
@@ -371,6 +375,8 @@ class PressureSolver:
             for k in range(pairs.start[i], pairs.start[i + 1]):
                 j = pairs.j[k]
                 if self.pt.unknown[j]:
+                    if ti.static(self.mirror):
+                        j = self.pt.image[j]  # a mirror ghost's pressure is its source's unknown
                     s -= self.coef[k] * x[j]
             out = s
         return out
@@ -378,7 +384,7 @@ class PressureSolver:
     @ti.kernel
     def apply(self, pairs: ti.template(), x: ti.template(), out: ti.template()):
         """out = A x over the unknowns (rows and columns of Dirichlet particles are zero)."""
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             out[i] = self.apply_row(pairs, x, i)
 
     # -- Jacobi-preconditioned CG -------------------------------------------------------------------------
@@ -386,7 +392,7 @@ class PressureSolver:
     def extrapolate_guess(self, ratio: float, ready: ti.i32):
         """The initial guess p^n + ratio (p^n - p^{n-1}) for the unknowns (ratio = dt_n / dt_{n-1}; p^n where not
         `ready`, i.e. no p^{n-1} yet); p_prev keeps p^n for the next step."""
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             pn = self.pt.p[i]
             if ready and self.pt.unknown[i]:
                 self.pt.p[i] = pn + ratio * (pn - self.pt.p_prev[i])
@@ -399,7 +405,7 @@ class PressureSolver:
         rz = 0.0
         bb = 0.0
         rr = 0.0
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             ri = 0.0
             zi = 0.0
             if self.pt.unknown[i]:
@@ -418,7 +424,7 @@ class PressureSolver:
     @ti.kernel
     def _matvec_dot(self, pairs: ti.template()) -> float:
         s = 0.0
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             a = self.apply_row(pairs, self.d, i)
             self.ad[i] = a
             s += self.d[i] * a
@@ -429,7 +435,7 @@ class PressureSolver:
         """p += alpha d, r -= alpha Ad, z = M^-1 r; returns r.z; dot2 = r.r."""
         rz = 0.0
         rr = 0.0
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             if self.pt.unknown[i]:
                 self.pt.p[i] += alpha_ * self.d[i]
                 ri = self.r[i] - alpha_ * self.ad[i]
@@ -443,7 +449,7 @@ class PressureSolver:
 
     @ti.kernel
     def _direction(self, beta: float):
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             self.d[i] = self.z[i] + beta * self.d[i]
 
     def solve(self, pairs) -> SolveInfo:
@@ -493,11 +499,11 @@ class PressureSolver:
     @ti.kernel
     def _worst(self) -> ti.i32:
         big = 0.0
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             if self.pt.unknown[i]:
                 ti.atomic_max(big, ti.abs(self.r[i]))
         worst = -1
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             if self.pt.unknown[i] and ti.abs(self.r[i]) >= big:
                 ti.atomic_max(worst, i)
         return worst
@@ -511,9 +517,11 @@ class PressureSolver:
         how many particles were anchored."""
         import numpy as np
 
-        n = int(self.pt.n[None])
+        n = int(self.pt.rows[None])
         start = pairs.start.to_numpy()[: n + 1]
         j = pairs.j.to_numpy()[: start[n]]
+        if self.mirror:
+            j = self.pt.image.to_numpy()[j]
         c = self.coef.to_numpy()[: start[n]]
         i = np.repeat(np.arange(n), np.diff(start))
         unk = self.pt.unknown.to_numpy()[:n].astype(bool)

@@ -180,7 +180,7 @@ class ForceSampler:
 
     @ti.kernel
     def _inverse(self):
-        for i in range(self.pt.n[None]):
+        for i in range(self.pt.rows[None]):
             self.inv[self.pt.pid[i]] = i
 
     @ti.kernel

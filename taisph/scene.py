@@ -363,6 +363,7 @@ class Numerics:
     #                                     above it stops the run with ParticleEscapeError)
     max_particles: int = 20_000_000     # capacity guard, checked before any allocation
     max_neighbours: int | None = None   # mean pair-list entries per particle to preallocate (None: from dx, h)
+    mirror_room: float = 2.0            # Scene.mirror: room for this times the first step's mirror ghosts
 
     @property
     def support_layers(self) -> int:
@@ -394,6 +395,9 @@ class Numerics:
         if not (isinstance(self.dt_floor, (int, float)) and 0 <= self.dt_floor < 1):
             raise ValueError(f"Numerics.dt_floor={self.dt_floor!r} must be in [0, 1) (a fraction of the time step's "
                              f"force, viscous and dt_max limits; 0 turns the guard off)")
+        if not (isinstance(self.mirror_room, (int, float)) and 1 <= self.mirror_room < math.inf):
+            raise ValueError(f"Numerics.mirror_room={self.mirror_room!r} must be a finite number >= 1 (room for that "
+                             f"times the first step's mirror ghosts)")
         for name in ("density_relaxation", "wall_wet_ratio", "shifting", "artificial_viscosity", "headroom"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and 0 <= v < math.inf):
@@ -437,6 +441,8 @@ class Scene:
     material: Fluid = field(default_factory=Fluid)
     numerics: Numerics = field(default_factory=Numerics)
     t_end: float = 1.0                      # s, simulated time of a run
+    mirror: bool = False                    # 3D: the tank's y = lo face is a plane of symmetry (taisph.mirror):
+    #                                         no wall there, mirror ghosts instead; the scene is one half
 
     def __post_init__(self):
         if self.dim not in (2, 3):
@@ -453,6 +459,15 @@ class Scene:
             object.__setattr__(self, name, tuple(getattr(self, name)))
         if not self.fluid:
             raise ValueError("a scene needs at least one FluidBlock")
+        if self.mirror is not False and self.mirror is not True:
+            raise ValueError(f"mirror={self.mirror!r} must be True (the tank's y = lo face a plane of symmetry) "
+                             f"or False")
+        if self.mirror and self.dim != 3:
+            raise ValueError("mirror=True makes the tank's y = lo face a plane of symmetry: a 3D scene needs it; "
+                             "a 2D scene is already a slice")
+        if self.mirror and self.numerics.cg_preconditioner != "jacobi":
+            raise ValueError(f"mirror=True needs cg_preconditioner='jacobi' (the multilevel preconditioner does not "
+                             f"couple mirror ghosts), got {self.numerics.cg_preconditioner!r}")
         parts = [("tank", self.tank)] + [(f"fluid[{i}]", b) for i, b in enumerate(self.fluid)] \
             + [(f"solids[{i}]", b) for i, b in enumerate(self.solids)]
         for label, box in parts:
@@ -460,9 +475,12 @@ class Scene:
                 raise ValueError(f"{label} is {box.dim}D but the scene is {self.dim}D")
         tol = 1e-9 * max(self.tank.size)
         dx = self.dx
-        if min(self.tank.size) < 4 * dx:
-            raise ValueError(f"the tank interior {self.tank.size} m is under 4 dx = {4 * dx:g} m along an axis: "
-                             f"use dx <= {min(self.tank.size) / 4:g} m")
+        size = list(self.tank.size)
+        if self.mirror:
+            size[1] *= 2   # the whole tank, both sides of the plane
+        if min(size) < 4 * dx:
+            raise ValueError(f"the tank interior {tuple(size)} m is under 4 dx = {4 * dx:g} m along an axis: "
+                             f"use dx <= {min(size) / 4:g} m")
         if _CHECK_LATTICE.get():
             problem = self.lattice_problem()
             if problem:

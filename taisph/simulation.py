@@ -24,6 +24,7 @@ from .geometry import build_particles, neighbours_per_particle
 from .grid import CellGrid, PairList
 from .integrator import Integrator, time_step
 from .kinds import Kind
+from .mirror import Mirror
 from .kernels import SUPPORT
 from .multilevel import MultilevelPreconditioner
 from .operators import Operators
@@ -79,6 +80,18 @@ class Progress:
             self.stream.flush()
 
 
+class _NoMirror:
+    """Stands in for taisph.mirror.Mirror in a scene without a symmetry plane: every call does nothing."""
+
+    @staticmethod
+    def drop():
+        return 0
+
+    @staticmethod
+    def sync(*names):
+        pass
+
+
 class Simulation:
     def __init__(self, scene: Scene):
         self.backend = ensure_init()
@@ -96,10 +109,20 @@ class Simulation:
         else:
             per_cand = math.ceil(PAIR_MARGIN * neighbours_per_particle(dim, dx, self.r_list)) + 4
             per_pair = math.ceil(PAIR_MARGIN * neighbours_per_particle(dim, dx, SUPPORT * self.h)) + 4
-        self.particles = pt = Particles(dim, self.n, previous_pressure=num.pressure_guess == "extrapolated")
+        capacity = self.n
+        if scene.mirror:  # room for the mirror ghosts: those of the first step times Numerics.mirror_room
+            first = int(np.count_nonzero(data.x[:, 1] - scene.tank.lo[1] < self.r_list))
+            capacity += math.ceil(num.mirror_room * first) + 64
+        self.particles = pt = Particles(dim, capacity, previous_pressure=num.pressure_guess == "extrapolated",
+                                        mirror=scene.mirror)
         pt.load(data)
         layers = scene.wall_layers
         lo = np.asarray(scene.tank.lo) - (layers + 1) * dx
+        self.mirror = None
+        if scene.mirror:
+            lo[1] = min(lo[1], scene.tank.lo[1] - self.r_list - dx)   # the ghosts' side of the plane
+            self.mirror = Mirror(pt, scene.tank.lo[1], self.r_list, serial=self.backend.arch == "cpu",
+                                 room=num.mirror_room)
         hi = np.asarray(scene.tank.hi) + (layers + 1) * dx
         hi[-1] = scene.tank.hi[-1] + num.headroom * scene.tank.size[-1]  # headroom above the open top
         self.grid = CellGrid(pt, lo, hi, self.r_list)
@@ -153,25 +176,36 @@ class Simulation:
             dt = self.next_dt()
             self._check_dt(dt, k, t)
         ops, ppe, integ = self.ops, self.ppe, self.integ
+        mirror = self.mirror or _NoMirror
         c0 = _time.perf_counter()
+        folded = mirror.drop() or 0
         self.grid.bin(k, t)
         self.grid.reorder()
+        if self.mirror is not None:
+            mirror.make(k, t)
+            self.grid.bin(k, t)
         self.candidates.build_from_cells(self.grid, self.r_list, k, t)
         ti.sync()
         c1 = _time.perf_counter()
         ops.density(self.candidates, self.particles.rho_n)
+        mirror.sync("rho_n")
         self.particles.unknown.fill(1)  # every wall counts in L^n (the free surface is classified at r*)
         if self.corrected:
             ops.correction(self.candidates)
+            mirror.sync("L")
         ops.viscous_acceleration(self.candidates)
         dmax = integ.predictor(dt, PREDICTOR_FRACTION[self.scene.numerics.predictor])
         self._check_finite(k, t, "predictor")
         if self.motion is not None:  # the paddle at t^{n+1} for the projection
             dmax = max(dmax, self._move_paddle(t + dt))
+        mirror.sync("x", "v")
         ti.sync()
         c2 = _time.perf_counter()
         rebuilds = 0
         if 2.0 * dmax > self.skin:
+            if self.mirror is not None:  # a particle may have come within reach of the plane
+                mirror.drop(fold=False)   # mid-step: the corrector still needs r^n of every particle
+                mirror.make(k, t)
             self.grid.bin(k, t)
             self.candidates.build_from_cells(self.grid, self.r_list, k, t)
             rebuilds = 1
@@ -179,10 +213,13 @@ class Simulation:
         ti.sync()
         c3 = _time.perf_counter()
         ops.density(self.pairs, self.particles.rho)
+        mirror.sync("rho", "rho_fluid")
         ppe.classify(self.pairs)
+        mirror.sync("unknown", "p")
         l_fallbacks = 0
         if self.corrected:
             ops.correction(self.pairs)
+            mirror.sync("L")
             l_fallbacks = int(ops.fallbacks[None])
         ti.sync()
         c4 = _time.perf_counter()
@@ -197,6 +234,7 @@ class Simulation:
         if not info.converged and info.reason != "iteration cap" and self.scene.numerics.isolated_water == "anchor":
             anchored = ppe.anchor_isolated(self.pairs)
             if anchored:  # solve again, cold: a broken-down solve can leave NaN in p
+                mirror.sync("unknown")
                 self.particles.p.fill(0.0)
                 ppe.assemble(self.pairs, dt)
                 info = ppe.solve(self.pairs)
@@ -211,6 +249,7 @@ class Simulation:
             raise PressureSolveError(f"the pressure solve did not converge ({info.reason})", step=k, time=t + dt,
                                      iterations=info.iterations, residual=f"{info.residual:.3e}",
                                      tolerance=self.scene.numerics.cg_tol, unknowns=info.unknowns, **where)
+        mirror.sync("p")
         p_probe = self.probes.sample()
         p_sensor, force = self.forces.sample(self.pairs)
         self.samples["probes"] = np.concatenate([p_probe, p_sensor])
@@ -222,6 +261,7 @@ class Simulation:
         held = 0
         if self.scene.numerics.wall_contact > 0:
             held = int(ops.wall_contact(self.pairs, dt, self.scene.numerics.wall_contact * self.scene.dx))
+        mirror.sync("acc")  # the particle contact rule reads its neighbours' accelerations
         pheld = 0
         if self.contact_du is not None:
             pheld = int(ops.particle_contact(self.pairs, dt, self.scene.numerics.particle_contact * self.scene.dx,
@@ -231,10 +271,12 @@ class Simulation:
         if self.scene.damping is not None:
             dz = self.scene.damping
             integ.damp(dt, dz.x0, dz.x1, dz.sigma_max)
+        mirror.sync("x", "v")
         self._u_max = integ.max_speed()
         self.samples["gauges"] = self.gauges.sample()
         if self.scene.numerics.shifting > 0:
             ops.shift(self.candidates, self.scene.numerics.shifting, dt)
+            mirror.sync("x")
         ti.sync()
         c6 = _time.perf_counter()
         self.t = t + dt
@@ -244,6 +286,7 @@ class Simulation:
             step=k, t=self.t, dt=dt, cg_iters=info.iterations, cg_residual=info.residual,
             n_unknown=info.unknowns, max_speed=self._u_max, L_fallbacks=l_fallbacks,
             pair_fallbacks=info.symmetric_fallbacks, rebuilds=rebuilds, wall_held=held, particle_held=pheld,
+            ghosts=self.mirror.n_ghost if self.mirror is not None else 0, folded=folded,
             anchored=anchored,
             wall_neighbour=(c1 - c0) + (c3 - c2), wall_operators=(c2 - c1) + (c4 - c3) + (c6 - c5),
             wall_pressure=c5 - c4, wall_step=c6 - c0)

@@ -116,7 +116,7 @@ def test_memory_breakdown_counts_every_particle_field(backend):
     per = memory_breakdown(sim)
     own = 7 * 2 * fb + 6 * fb + 3 * 4 + 4 * fb
     scratch = 4 * 2 * fb + 3 * fb + 2 * 4  # x, v, face, x_rest; p, rho_ref, rho_open; kind, pid
-    assert per["particles"] == pytest.approx(own + scratch + 4 / sim.n)
+    assert per["particles"] == pytest.approx(own + scratch + 8 / sim.n)   # and the counters n and rows
     extra = Simulation(scenes.hydrostatic(dim=2, dx=0.08, t_end=1.0, pressure_guess="extrapolated"))
     assert memory_breakdown(extra)["particles"] == pytest.approx(per["particles"] + 2 * fb)
     assert per["pair_list"] > 4 * 8 and per["candidate_list"] > per["pair_list"]

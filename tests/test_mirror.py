@@ -1,0 +1,128 @@
+"""The plane of symmetry (Scene.mirror, taisph.mirror): half a symmetric scene with mirror ghosts must reproduce
+the whole scene's half, particle for particle, and the sensors and forces the whole scene reads."""
+import numpy as np
+import pytest
+
+import taisph
+from taisph import FluidBlock, ForceGauge, Scene, Sensor, SolidBox, Tank
+from taisph.errors import ParticleCapacityError
+from taisph.geometry import build_particles
+from taisph.kinds import Kind
+from taisph.simulation import Simulation
+
+DX = 0.1
+WIDTH = 1.0          # the whole tank; the plane is y = 0.5
+DEPTH = 0.6
+
+
+def block_in_water(mirror: bool, **numerics) -> Scene:
+    """Still water 0.6 m deep in a 1.0 x 1.0 m tank around a block 0.3 x 0.4 x 0.3 m on the bed across the
+    centre line, a sensor on the block's top at the centre line and the block's force. mirror=True: the half
+    y >= 0.5, the centre line a plane of symmetry."""
+    c = 0.5 * WIDTH
+    y0 = c if mirror else 0.0
+    block = SolidBox(lo=(0.3, y0 if mirror else c - 0.2, 0.0), hi=(0.6, c + 0.2, 0.3))
+    water = [((0.0, y0, 0.0), (0.3, WIDTH, DEPTH)), ((0.6, y0, 0.0), (1.0, WIDTH, DEPTH)),
+             ((0.3, y0, 0.3), (0.6, WIDTH, DEPTH)), ((0.3, c + 0.2, 0.0), (0.6, WIDTH, 0.3))]
+    if not mirror:
+        water.append(((0.3, 0.0, 0.0), (0.6, c - 0.2, 0.3)))
+    return Scene(name="block", dim=3, dx=DX, tank=Tank(lo=(0.0, y0, 0.0), hi=(1.0, WIDTH, 0.8)),
+                 fluid=tuple(FluidBlock(lo=lo, hi=hi) for lo, hi in water), solids=(block,),
+                 sensors=(Sensor("top", (0.45, c, 0.3), normal="+z"),),
+                 forces=(ForceGauge("block", lo=block.lo, hi=block.hi),), mirror=mirror, t_end=1.0,
+                 numerics=taisph.Numerics(**numerics))
+
+
+def _key(x):
+    return [tuple(r) for r in np.round(np.asarray(x) / 1e-4).astype(np.int64)]
+
+
+def test_the_half_is_the_whole_scene_cut_at_the_plane():
+    """The half's particles are the whole scene's on its side of the plane, with the whole scene's reference
+    densities and wall faces (a wall beside the plane sees the other half, not a wall); no wall lies on the
+    plane."""
+    whole, half = build_particles(block_in_water(False)), build_particles(block_in_water(True))
+    at = {k: i for i, k in enumerate(_key(whole.x))}
+    idx = np.array([at[k] for k in _key(half.x)])
+    assert len(idx) == np.count_nonzero(whole.x[:, 1] > 0.5 * WIDTH)
+    assert np.array_equal(half.kind, whole.kind[idx])
+    assert np.allclose(half.rho_ref, whole.rho_ref[idx], rtol=1e-12)
+    assert np.allclose(half.rho_open, whole.rho_open[idx], rtol=1e-12)
+    assert np.allclose(half.face, whole.face[idx], atol=1e-12)
+    assert half.x[:, 1].min() > 0.5 * WIDTH
+
+
+@pytest.fixture(scope="module")
+def pair_of_runs():
+    """Six steps of each. The wall contact rule is off: it removes approach speed face by face in the order of
+    each particle's neighbour list, so where two faces meet (the block on the bed) it already acts on resting
+    water and the whole scene's mirror twins differ by up to 2.7e-3 m/s after one step (docs/stability.md item
+    20); without it the whole scene is symmetric to round-off, and so is the comparison."""
+    steps = 6
+    out = {}
+    for mirror in (False, True):
+        sim = Simulation(block_in_water(mirror, wall_contact=0.0))
+        x0 = sim.data.x.copy()
+        for _ in range(steps):
+            sim.step()
+        out[mirror] = (sim, x0, sim.state_by_pid(), sim.samples["probes"].copy(), sim.samples["forces"].copy())
+    return out
+
+
+def test_a_mirrored_half_reproduces_the_whole_scene_particle_for_particle(pair_of_runs, tol):
+    """Six steps of the whole tank and of its half with mirror ghosts: every particle of the half has the
+    position, velocity, pressure and density of its counterpart in the whole to round-off and the CG tolerance
+    (1e-6 relative; the pressure scale is rho g d = 5.9 kPa)."""
+    (ws, wx0, w, _, _), (hs, hx0, h, _, _) = pair_of_runs[False], pair_of_runs[True]
+    at = {k: i for i, k in enumerate(_key(wx0))}
+    idx = np.array([at[k] for k in _key(hx0)])
+    assert hs.mirror.n_ghost > 0 and hs.n == len(idx)
+    p_scale = 1000.0 * 9.81 * DEPTH
+    eps = 1e-6 if tol < 1e-6 else 1e-3   # f64; f32 on a GPU
+    assert np.abs(h["p"] - w["p"][idx]).max() < eps * p_scale
+    assert np.abs(h["x"] - w["x"][idx]).max() < eps * DX
+    assert np.abs(h["v"] - w["v"][idx]).max() < eps
+    assert np.abs(h["rho"] - w["rho"][idx]).max() < eps * 1000.0
+
+
+def test_the_half_reads_the_whole_scenes_sensor_and_half_its_force(pair_of_runs, tol):
+    """The sensor on the centre line covers only the half's side of its patch and reads the whole's mean
+    pressure there; the block's force is half the whole block's (its vertical part, the buoyancy-like load)."""
+    (_, _, _, wp, wf), (_, _, _, hp, hf) = pair_of_runs[False], pair_of_runs[True]
+    eps = 1e-6 if tol < 1e-6 else 1e-3
+    assert hp[-1] == pytest.approx(wp[-1], rel=eps)
+    assert 2 * hf[2] == pytest.approx(wf[2], rel=eps)
+    assert abs(hf[1]) > 0 and abs(wf[1]) < 1e-6 * abs(wf[2])   # the half feels the water beside it; the whole's cancels
+
+
+def test_mirror_bad_input_is_refused_before_any_compute():
+    with pytest.raises(ValueError, match="3D scene"):
+        Scene(name="flat", dim=2, dx=0.1, tank=Tank(lo=(0, 0), hi=(0.8, 0.7)),
+              fluid=(FluidBlock(lo=(0, 0), hi=(0.8, 0.5)),), mirror=True)
+    with pytest.raises(ValueError, match="cg_preconditioner='jacobi'"):
+        block_in_water(True, cg_preconditioner="multilevel")
+    with pytest.raises(ValueError, match="mirror_room"):
+        taisph.Numerics(mirror_room=0.5)
+
+
+def test_more_ghosts_than_room_stops_the_run_with_a_named_error(tmp_path):
+    """Water crowding the plane beyond Numerics.mirror_room times the first step's ghosts (plus 64) is a
+    ParticleCapacityError at the step it happens, and the run file is marked."""
+    sim = Simulation(block_in_water(True, mirror_room=1.0))
+    plain = sim.step
+
+    def crowd(dt=None):
+        if sim.step_count == 2:   # 100 particles from the far side to 0.02 m from the plane
+            x = sim.particles.x.to_numpy()
+            kind = sim.particles.kind.to_numpy()[: sim.n]
+            far = np.flatnonzero((kind == Kind.FLUID) & (x[: sim.n, 1] > 0.5 * WIDTH + 0.35))[:100]
+            assert len(far) == 100
+            x[far, 1] = 0.5 * WIDTH + 0.02
+            sim.particles.x.from_numpy(x)
+        return plain(dt)
+    sim.step = crowd
+    with pytest.raises(ParticleCapacityError, match="mirror_room") as e:
+        sim.run(out=tmp_path / "crowd.h5")
+    assert e.value.step == 3 and e.value.where["ghosts"] > e.value.where["room"]
+    run = taisph.read_run(tmp_path / "crowd.h5")
+    assert run.attrs["status"] == "error" and run.scene.mirror
