@@ -254,8 +254,10 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
     uplift). The probes leave out the hydrostatic term rho g (z_j - z_probe), which across an air gap would
     read suction, and the walls default to wall_wet = "contact" for the same reason (pressure.py). Gauges g100, g200, L1 as in the flume, and g<plate_x in cm> at the
     plate's leading edge (g300). `symmetry`: model the half y >= 0 of the flume, the
-    centre line a wall (a mirror for the pressure; the walls exert no shear at these resolutions), keeping
-    the sensors with y >= 0; `mirror_sensor` gives the twin of a sensor that is left out. `plate=False`
+    centre line a plane of symmetry (Scene.mirror: mirror ghosts of the water, walls and plate near it, so
+    the water there sees the other half as it would be), keeping the sensors with y >= 0 (the centre-line
+    ones read their half patch) and the uplift of the plate's half; `mirror_sensor` gives the twin of a sensor
+    that is left out. `plate=False`
     removes the plate (and its sensors) to measure the incident wave at its position. 2D: the plate is a
     strip across the flume, the sensors those on its centre line.
 
@@ -367,10 +369,11 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
         warnings.warn(f"plate_impact: the clearance {clearance:g} m between still water and the plate is under "
                       f"dx = {dx:g} m, so the air gap is under-resolved (the paper's own dx = 5 cm run has this): "
                       f"the first contact comes early and the impact is smeared", UserWarning, stacklevel=2)
+    mirror = symmetry and dim == 3   # the centre line a plane of mirror ghosts (taisph.mirror), not a wall
     if not plate:
-        return replace(base, name="plate_impact", gauges=gauges)
+        return replace(base, name="plate_impact", gauges=gauges, mirror=mirror)
     uplift = ForceGauge("uplift", lo=box.lo, hi=box.hi)  # the plate's particles lie inside its box
-    return replace(base, name="plate_impact", gauges=gauges, solids=(box,),
+    return replace(base, name="plate_impact", gauges=gauges, solids=(box,), mirror=mirror,
                    sensors=tuple(Sensor(f"s{n}", pos, normal="-z") for n, pos in found),
                    probes=tuple(PressureProbe(f"p{n}", pos, hydrostatic=False) for n, pos in found),
                    forces=(uplift,))

@@ -68,10 +68,12 @@ def test_half_width_keeps_the_sensors_at_y_ge_0_and_the_centre_line_patch_on_the
     assert half.tank.size[1] == pytest.approx(0.5 * full.tank.size[1])
     kept = sorted(int(s.name[1:]) for s in half.sensors)
     assert kept == sorted(n for n in range(1, 26) if (n - 1) % 5 >= 2)
+    assert half.mirror and not full.mirror
     d = build_particles(half)
+    assert d.x[:, 1].min() > 0   # no wall on the centre line: mirror ghosts stand for the other half
     members, _, areas = _wall_sets(half, d)
     k = [s.name for s in half.sensors].index("s13")
-    # the centre-line patch reaches over the symmetry wall, but holds only the plate's own particles, and its
+    # the centre-line patch reaches over the symmetry plane, but holds only the plate's own particles, and its
     # area counts only their columns: it reads the mean pressure on the plate's half of the patch
     assert np.all(d.kind[members[k]] == Kind.PLATE) and np.all(d.x[members[k], 1] > 0)
     columns = len(np.unique(np.round(d.x[members[k]][:, :2] / 0.005).astype(int), axis=0))
@@ -208,8 +210,8 @@ def test_quick_demo_writes_every_output(tmp_path):
     import taisph
     for v in ("corrected", "standard"):
         c = summary["costs"][v]
-        assert c["particles"] > 10_000 and c["steps"] > 100 and c["particle_steps_per_s"] > 0
         run = taisph.read_run(out / f"{v}.h5")
+        assert c["particles"] == len(run.final["kind"]) > 5_000 and c["steps"] > 100 and c["particle_steps_per_s"] > 0
         assert run.attrs["status"] == "complete"
         for name, series in run.probes.items():
             assert np.all(np.isfinite(series)), name
