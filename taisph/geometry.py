@@ -236,7 +236,7 @@ def _mirrored_half(scene: Scene) -> ParticleData:
                     numerics=replace(scene.numerics, max_particles=2 * scene.numerics.max_particles))
     data = build_particles(whole)
     keep = data.x[:, 1] > level
-    if len(np.nonzero(keep)[0]) > scene.numerics.max_particles:
+    if keep.sum() > scene.numerics.max_particles:
         raise CapacityError(f"the scene has {int(keep.sum()):,} particles, above max_particles = "
                             f"{scene.numerics.max_particles:,}: use a coarser dx or raise Numerics.max_particles")
     return ParticleData(x=data.x[keep], kind=data.kind[keep], rho_ref=data.rho_ref[keep],

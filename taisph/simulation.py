@@ -178,7 +178,7 @@ class Simulation:
         ops, ppe, integ = self.ops, self.ppe, self.integ
         mirror = self.mirror or _NoMirror
         c0 = _time.perf_counter()
-        folded = mirror.drop() or 0
+        folded = mirror.drop()
         self.grid.bin(k, t)
         self.grid.reorder()
         if self.mirror is not None:
