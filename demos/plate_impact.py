@@ -19,8 +19,9 @@ default) is one run file under --out. Written beside them:
 
 The defaults are coarse so that a CPU finishes: at dx = 8 cm the wave is H/dx = 1.6 and the 3.75 cm air gap
 is 0.47 spacings, so first contact comes early and peaks are smeared. dx must divide the 0.8 m depth.
---symmetry models half the width with a symmetry plane (sensors at y < 0 are then read from their mirror
-twins); it is not the default because it has not been shown to hold (README, the plate-impact case).
+--symmetry models half the width with a plane of mirror ghosts at the centre line (sensors at y < 0 are then
+read from their mirror twins); it is exact until the first impact but not the default, because with the wall
+contact rule on its impacts differ from the whole width's beyond run-to-run scatter (README, plate impact).
 """
 import argparse
 import json
@@ -46,8 +47,8 @@ def parse(argv=None):
                     "default 0.08")
     ap.add_argument("--t-end", type=float, default=None, help="simulated time (s); default 12")
     ap.add_argument("--variants", default="corrected,standard", help="comma-separated ISPH variants")
-    ap.add_argument("--symmetry", action="store_true", help="model half the width with a symmetry plane (it does not "
-                    "hold yet: its centre-line wall reads suction across the air gap; see the README)")
+    ap.add_argument("--symmetry", action="store_true", help="model half the width with a plane of mirror ghosts "
+                    "(about half the step time; not yet within run-to-run scatter of the whole width: see the README)")
     ap.add_argument("--width", type=float, default=None, help="flume width (m), an even number of dx; default the "
                     "nearest such to 1.5 m (1.44 m at dx = 0.08 m; --quick: 1.0)")
     ap.add_argument("--quick", action="store_true", help="dx = 0.1 m, 1.0 m wide, half width, to 3.6 s, one ramp period: "
@@ -251,7 +252,9 @@ def write_summary(out, a, scene, costs, summaries, warnings_, render_info, files
         suc = np.nanmedian([e["sensor"]["suction_share"] for e in s["sensors"].values()])
         lines += [f"- **{label}**: {s['windows']} waves analysed from {s['t_start']:.1f} s; sensor peaks every "
                   f"{s['sensor_period']:.3f} s (median; T = {s['T']}), uplift every {s['uplift_period']:.3f} s, "
-                  f"significant uplift {s['uplift_significant']:.4g} N; significant peaks {s['peak_range'][0]:.0f}-"
+                  f"significant uplift {s['uplift_significant']:.4g} N"
+                  f"{' (on the modelled half of the plate)' if s['half_width'] else ''}; significant peaks "
+                  f"{s['peak_range'][0]:.0f}-"
                   f"{s['peak_range'][1]:.0f} Pa (sanity band 300-10,000); onset lags {lags}; median oscillation "
                   f"{osc:.2f} (1: one rise and fall), suction share after the peak {100 * suc:.1f} %"
                   + ("" if not math.isfinite(s["mirror_difference"]) else
