@@ -26,6 +26,11 @@ from .errors import ParticleCapacityError
 AXIS = 1  # the plane is normal to y
 
 
+def ghost_count(x, level: float, reach: float) -> int:
+    """How many of the positions x (numpy, n x dim) would have a ghost: the rule of Mirror.make."""
+    return int((x[:, AXIS] - level < reach).sum())
+
+
 @ti.data_oriented
 class Mirror:
     def __init__(self, particles, level: float, reach: float, serial: bool, room: float):
@@ -66,10 +71,7 @@ class Mirror:
         number. Raises ParticleCapacityError if the fields cannot hold them."""
         rows = int(self.pt.rows[None])
         self.count[None] = 0
-        if self.serial:
-            self._make_serial()
-        else:
-            self._make_atomic()
+        self._make()
         k = int(self.count[None])
         room = self.pt.capacity - rows
         if k > room:
@@ -101,22 +103,10 @@ class Mirror:
         pt.image[g] = i
 
     @ti.kernel
-    def _make_serial(self):
+    def _make(self):
         rows = self.pt.rows[None]
         room = self.pt.capacity - rows
-        ti.loop_config(serialize=True)
-        for i in range(rows):
-            self.pt.image[i] = i
-            if self.pt.x[i][AXIS] - self.level < self.reach:
-                k = self.count[None]
-                self.count[None] = k + 1
-                if k < room:
-                    self._copy(i, rows + k)
-
-    @ti.kernel
-    def _make_atomic(self):
-        rows = self.pt.rows[None]
-        room = self.pt.capacity - rows
+        ti.loop_config(serialize=self.serial)
         for i in range(rows):
             self.pt.image[i] = i
             if self.pt.x[i][AXIS] - self.level < self.reach:

@@ -24,7 +24,7 @@ from .geometry import build_particles, neighbours_per_particle
 from .grid import CellGrid, PairList
 from .integrator import Integrator, time_step
 from .kinds import Kind
-from .mirror import Mirror
+from .mirror import Mirror, ghost_count
 from .kernels import SUPPORT
 from .multilevel import MultilevelPreconditioner
 from .operators import Operators
@@ -111,7 +111,7 @@ class Simulation:
             per_pair = math.ceil(PAIR_MARGIN * neighbours_per_particle(dim, dx, SUPPORT * self.h)) + 4
         capacity = self.n
         if scene.mirror:  # room for the mirror ghosts: those of the first step times Numerics.mirror_room
-            first = int(np.count_nonzero(data.x[:, 1] - scene.tank.lo[1] < self.r_list))
+            first = ghost_count(data.x, scene.tank.lo[1], self.r_list)
             capacity += math.ceil(num.mirror_room * first) + 64
         self.particles = pt = Particles(dim, capacity, previous_pressure=num.pressure_guess == "extrapolated",
                                         mirror=scene.mirror)
