@@ -161,29 +161,44 @@ class Operators:
             self.pt.acc[i] = a
 
     @ti.kernel
-    def wall_contact(self, pairs: ti.template(), dt: float, margin: float) -> ti.i32:
-        """No penetration: a fluid particle's centre may not come nearer than `margin` to a wall face. For each
-        wall neighbour j (face offset f_j = depth n_j, see geometry) the part of the approach speed -(u^{n+1} - u_j).n_j
-        that would take particle i from its distance `gap` to the face past the margin within the step,
+    def wall_contact(self, pairs: ti.template(), dt: float, margin: float, plate_margin: float) -> ti.i32:
+        """No penetration: a fluid particle's centre may not come nearer than `margin` to a wall face
+        (`plate_margin` to a plate's face; a margin <= 0 leaves those walls out). For each wall neighbour j (face
+        offset f_j = depth n_j, see geometry) the part of the approach speed -(u^{n+1} - u_j).n_j that would take
+        particle i from its distance `gap` to the face past the margin within the step,
         max(0, -u.n - (gap - margin)/dt), is removed through acc (acc = pressure acceleration, u* in v, x = r*).
-        Returns the number of fluid particles so held."""
+        Order-free: each of up to `dim` passes removes the largest such excess over all faces, seen with the
+        speed the passes before it left, so the result does not depend on the order of the neighbour list (a
+        flat wall's particles share one normal and one gap: the first pass clears them all; where faces of two
+        orientations meet, a block's foot or a plate's edge, the next pass takes the other). Returns the number
+        of fluid particles so held."""
         held = 0
         for i in range(self.pt.rows[None]):
             if self.pt.kind[i] == Kind.FLUID:
                 u = self.pt.v[i] + dt * self.pt.acc[i]
                 du = ti.Vector.zero(float, self.dim)
                 xi = self.pt.x[i]
-                for k in range(pairs.start[i], pairs.start[i + 1]):
-                    j = pairs.j[k]
-                    if self.pt.kind[j] != Kind.FLUID:
-                        f = self.pt.face[j]
-                        depth = f.norm()
-                        if depth > 0.0:
-                            n = f / depth
-                            gap = (xi - self.pt.x[j]).dot(n) - depth
-                            excess = -(u + du - self.pt.v[j]).dot(n) - ti.max(gap - margin, 0.0) / dt
-                            if excess > 0.0:
-                                du += excess * n
+                for _ in range(self.dim):
+                    best = 0.0
+                    best_n = ti.Vector.zero(float, self.dim)
+                    for k in range(pairs.start[i], pairs.start[i + 1]):
+                        j = pairs.j[k]
+                        kj = self.pt.kind[j]
+                        m = margin
+                        if kj == Kind.PLATE:
+                            m = plate_margin
+                        if kj != Kind.FLUID and m > 0.0:
+                            f = self.pt.face[j]
+                            depth = f.norm()
+                            if depth > 0.0:
+                                n = f / depth
+                                gap = (xi - self.pt.x[j]).dot(n) - depth
+                                excess = -(u + du - self.pt.v[j]).dot(n) - ti.max(gap - m, 0.0) / dt
+                                if excess > best:
+                                    best = excess
+                                    best_n = n
+                    if best > 0.0:
+                        du += best * best_n
                 if du.norm() > 0.0:
                     self.pt.acc[i] += du / dt
                     held += 1

@@ -347,6 +347,7 @@ class Numerics:
     wall_wet: str = "fluid"             # extrapolated walls: unknown beside any fluid ("fluid"); "contact": plate
     #                                     particles only where water touches the plate (dry above an air gap)
     wall_contact: float = 0.4           # no fluid centre nearer than this * dx to a wall face (0: off; operators)
+    plate_contact: float = 0.4          # the same at a plate's faces (Kind.PLATE; 0: off)
     particle_contact: float = 0.0       # two fluid centres nearer than this * dx stop approaching (0: off;
     #                                     operators.particle_contact, the collision rule of MPS codes)
     position_update: str = "trapezoid"  # "trapezoid" (Eq. 15) or "euler" (r^{n+1} = r^n + dt u^{n+1})
@@ -385,6 +386,10 @@ class Numerics:
         if not (isinstance(self.wall_contact, (int, float)) and 0 <= self.wall_contact < 0.5):
             raise ValueError(f"Numerics.wall_contact={self.wall_contact!r} must be in [0, 0.5) (a fraction of dx; "
                              f"0 turns the no-penetration constraint off, 0.5 would hold water resting on a wall)")
+        if not (isinstance(self.plate_contact, (int, float)) and 0 <= self.plate_contact < 0.5):
+            raise ValueError(f"Numerics.plate_contact={self.plate_contact!r} must be in [0, 0.5) (a fraction of dx; "
+                             f"0 turns the no-penetration constraint off at plates, 0.5 would hold water resting "
+                             f"on one)")
         if not (isinstance(self.particle_contact, (int, float)) and 0 <= self.particle_contact < 1):
             raise ValueError(f"Numerics.particle_contact={self.particle_contact!r} must be in [0, 1) (a fraction of "
                              f"dx; 0 turns the rule off, 1 would act on water at rest)")

@@ -259,8 +259,10 @@ class Simulation:
             warn_probes(self.scene, self.probes.last_wet)
         ops.pressure_acceleration(self.pairs)
         held = 0
-        if self.scene.numerics.wall_contact > 0:
-            held = int(ops.wall_contact(self.pairs, dt, self.scene.numerics.wall_contact * self.scene.dx))
+        num = self.scene.numerics
+        if num.wall_contact > 0 or num.plate_contact > 0:
+            held = int(ops.wall_contact(self.pairs, dt, num.wall_contact * self.scene.dx,
+                                        num.plate_contact * self.scene.dx))
         mirror.sync("acc")  # the particle contact rule reads its neighbours' accelerations
         pheld = 0
         if self.contact_du is not None:

@@ -54,14 +54,14 @@ def test_the_half_is_the_whole_scene_cut_at_the_plane():
 
 @pytest.fixture(scope="module")
 def pair_of_runs():
-    """Six steps of each. The wall contact rule is off: it removes approach speed face by face in the order of
-    each particle's neighbour list, so where two faces meet (the block on the bed) it already acts on resting
-    water and the whole scene's mirror twins differ by up to 2.7e-3 m/s after one step (docs/stability.md item
-    20); without it the whole scene is symmetric to round-off, and so is the comparison."""
+    """Six steps of each, with the default wall contact rule on: it is order-free (docs/stability.md item 21),
+    so where two faces meet (the block's foot on the bed) the half's ghosts and the whole's twins, listed in
+    other orders, are held alike. The rule as it was before, face by face in the neighbour list's order, put
+    the half 23 Pa off the whole here."""
     steps = 6
     out = {}
     for mirror in (False, True):
-        sim = Simulation(block_in_water(mirror, wall_contact=0.0))
+        sim = Simulation(block_in_water(mirror))
         x0 = sim.data.x.copy()
         for _ in range(steps):
             sim.step()

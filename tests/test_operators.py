@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import taichi as ti
 
+from taisph.kinds import Kind
 from taisph.operators import Operators
 
 from util import lattice, particle_set
@@ -128,3 +129,35 @@ def test_particle_contact_stops_a_close_pair_approaching_and_keeps_momentum():
     assert (u[1, 0] - u[0, 0]) == pytest.approx(0.0, abs=1e-12)
     assert u[0] + u[1] == pytest.approx(v[0] + v[1], abs=1e-12)
     assert np.array_equal(acc[2:], np.zeros((3, 2)))
+
+
+@pytest.mark.parametrize("kinds", [(Kind.WALL, Kind.WALL), (Kind.PLATE, Kind.WALL), (Kind.PLATE, Kind.PLATE)])
+def test_wall_contact_is_order_free_at_a_corner_and_plates_have_their_own_margin(kinds):
+    """Numerics.wall_contact / plate_contact: a fluid particle 0.5 dx above a bed face (normal +y) beside a
+    corner face (normal (1, 1)/sqrt 2) moves at (-1, -2) m/s. Within dt = 0.01 s it would pass the 0.4 dx margin
+    of the bed by 1 m/s and of the corner by 3/sqrt 2 - 1.6 m/s. The largest excess goes first: the bed's
+    removes the vertical approach and leaves the corner none, so u = (-1, -1), whatever the order of the
+    neighbour list (face by face in list order, the corner first would leave (-0.63, -1.0)). With the plate
+    margin 0, a plate face is left out and the other face alone acts."""
+    dx, dt, margin = 0.1, 0.01, 0.04
+    n2 = np.array([1.0, 1.0]) / np.sqrt(2.0)
+    x = np.array([[0.0, 0.05], [0.0, -0.05], [-0.05, -0.05]])
+    face = np.array([[0.0, 0.0], [0.0, 0.05], 0.05 * n2])
+    v = np.array([[-1.0, -2.0], [0.0, 0.0], [0.0, 0.0]])
+    bed_excess = 2.0 - (0.05 - margin) / dt
+    corner_excess = 3.0 / np.sqrt(2.0) - ((x[0] - x[2]) @ n2 - 0.05 - margin) / dt
+    assert bed_excess > corner_excess > 0
+    expected = {(Kind.WALL, Kind.WALL): np.array([-1.0, -1.0]),                  # the bed's excess, then none
+                (Kind.PLATE, Kind.WALL): v[0] + corner_excess * n2,              # the bed is a plate: left out
+                (Kind.PLATE, Kind.PLATE): v[0]}[kinds]
+    for order in ([0, 1, 2], [2, 1, 0]):
+        kind = np.array([Kind.FLUID, *kinds], np.int8)[order]
+        pt, grid, pairs, data, h = particle_set(x[order], kind=kind, dx=dx, face=face[order])
+        ops = Operators(pt, h=h, mass=data.mass, variant="corrected", eta_factor=0.1, cond_max=50.0, nu=0.0)
+        pt.set_by_pid("v", v[order])
+        pt.acc.fill(0.0)
+        held = ops.wall_contact(pairs, dt, margin, 0.0)
+        u = v[order] + dt * pt.get_by_pid("acc")
+        fluid = order.index(0)
+        assert held == int(kinds != (Kind.PLATE, Kind.PLATE))
+        np.testing.assert_allclose(u[fluid], expected, atol=1e-12)

@@ -35,15 +35,16 @@ def lattice(dim, n, dx, jitter=0.0, seed=0):
     return x
 
 
-def particle_set(x, kind=None, dx=0.1, h_factor=1.3, rho0=1000.0, per_particle=None):
-    """Particles, a cell grid and a pair list within 2h for positions x (all fluid unless kind is given)."""
+def particle_set(x, kind=None, dx=0.1, h_factor=1.3, rho0=1000.0, per_particle=None, face=None):
+    """Particles, a cell grid and a pair list within 2h for positions x (all fluid unless kind is given; wall
+    face offsets `face`, zero unless given)."""
     x = np.asarray(x, float)
     n, dim = x.shape
     kind = np.full(n, Kind.FLUID, np.int8) if kind is None else np.asarray(kind, np.int8)
     h = h_factor * dx
     mass = rho0 / lattice_kernel_sum(dim, dx, h)
     data = ParticleData(x=x, kind=kind, rho_ref=np.full(n, rho0), rho_open=np.full(n, rho0),
-                        mass=mass, volume=mass / rho0)
+                        mass=mass, volume=mass / rho0, face=None if face is None else np.asarray(face, float))
     pt = Particles(dim, n)
     pt.load(data)
     lo, hi = x.min(0) - 3 * h, x.max(0) + 3 * h
