@@ -252,7 +252,8 @@ def write_summary(out, a, scene, costs, summaries, warnings_, render_info, files
         suc = np.nanmedian([e["sensor"]["suction_share"] for e in s["sensors"].values()])
         lines += [f"- **{label}**: {s['windows']} waves analysed from {s['t_start']:.1f} s; sensor peaks every "
                   f"{s['sensor_period']:.3f} s (median; T = {s['T']}), uplift every {s['uplift_period']:.3f} s, "
-                  f"significant uplift {s['uplift_significant']:.4g} N"
+                  f"significant uplift {s['uplift_significant']:.4g} N, median uplift impulse "
+                  f"{s['uplift_impulse']:.3g} N s per wave"
                   f"{' (on the modelled half of the plate)' if s['half_width'] else ''}; significant peaks "
                   f"{s['peak_range'][0]:.0f}-"
                   f"{s['peak_range'][1]:.0f} Pa (sanity band 300-10,000); onset lags {lags}; median oscillation "

@@ -347,7 +347,8 @@ class Numerics:
     wall_wet: str = "fluid"             # extrapolated walls: unknown beside any fluid ("fluid"); "contact": plate
     #                                     particles only where water touches the plate (dry above an air gap)
     wall_contact: float = 0.4           # no fluid centre nearer than this * dx to a wall face (0: off; operators)
-    plate_contact: float = 0.4          # the same at a plate's faces (Kind.PLATE; 0: off)
+    plate_contact: float = 0.0          # the same at a plate's faces (Kind.PLATE; 0: off, so the loads the plate
+    #                                     takes all come from pressure: docs/stability.md item 22)
     particle_contact: float = 0.0       # two fluid centres nearer than this * dx stop approaching (0: off;
     #                                     operators.particle_contact, the collision rule of MPS codes)
     position_update: str = "trapezoid"  # "trapezoid" (Eq. 15) or "euler" (r^{n+1} = r^n + dt u^{n+1})

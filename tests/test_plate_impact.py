@@ -245,15 +245,15 @@ def plate_2d(tmp_path_factory):
 def test_2d_plate_significant_peaks_lie_in_the_sanity_band(plate_2d):
     assert plate_2d["windows"] >= 6
     peaks = [e["sensor"]["significant"] for e in plate_2d["sensors"].values()]
-    assert all(300.0 <= p <= 10_000.0 for p in peaks), peaks       # measured 0.83-3.9 kPa
-    # the paper's estimate and the Shepard probe agree within a factor of 2 at every sensor (measured 13-20 %)
+    assert all(300.0 <= p <= 10_000.0 for p in peaks), peaks       # measured 2.5-3.7 kPa
+    # the paper's estimate and the Shepard probe agree within a factor of 2 at every sensor (measured 5-27 %)
     for e in plate_2d["sensors"].values():
         assert 0.5 < e["sensor"]["significant"] / e["probe"]["significant"] < 2.0
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured: the sensors' peaks repeat every 1.377 s (median) and the uplift's "
-                                       "every 1.384 s, 1.6 and 1.1 % short of T = 1.4 s (1 % bound), over seven "
+@pytest.mark.xfail(strict=True, reason="measured: the sensors' peaks repeat every 1.366 s (median) and the uplift's "
+                                       "every 1.365 s, 2.4 and 2.5 % short of T = 1.4 s (1 % bound), over seven "
                                        "waves at dx = 0.04 m")
 def test_2d_plate_peaks_repeat_at_the_wave_period(plate_2d):
     assert plate_2d["sensor_period"] == pytest.approx(plate_2d["T"], rel=0.01)
@@ -261,9 +261,10 @@ def test_2d_plate_peaks_repeat_at_the_wave_period(plate_2d):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured: rows 1-4 lag row 0 by 5, 115, 109, 137 ms against x/c = 73, "
-                                       "146, 219, 292 ms: the onset runs ahead of the crest (row 1 by 93 %)")
 def test_2d_plate_onset_lags_follow_the_phase_speed(plate_2d):
+    """Measured: rows 1-4 lag row 0 by 55, 93, 131, 197 ms against x/c = 73, 146, 219, 292 ms (25-40 % early:
+    the plate accelerates the water under it). With the wall contact rule at the plate's faces (before
+    2026-12-15) they lagged by 5, 115, 109, 137 ms."""
     for row, v in plate_2d["row_lags"].items():
         if row > 0:
             assert v["lag"] == pytest.approx(v["expected"], rel=0.5), (row, v)
