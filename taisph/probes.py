@@ -128,6 +128,22 @@ def _wall_sets(scene, data):
     return members, sides, areas
 
 
+def cell_volume_ratio(scene, x):
+    """Each wall particle's own lattice cell over dx^dim: a SolidBox's lattice has round(size / dx) sites per
+    axis (geometry._solid_sites), so its spacing size / round(size / dx) differs from dx where the side is no
+    whole number of dx; tank walls and the paddle sit on the dx lattice (1). A force is a sum over the body's
+    particles of their volume times the pressure's pull on them: with the fluid's volume dx^dim for all of them
+    a plate of 9 sites of 0.0833 m across at dx = 0.08 m read 0.92 times its load."""
+    ratio = np.ones(len(x))
+    tol = 1e-9 * scene.dx
+    for s in scene.solids:
+        lo, hi = np.asarray(s.lo, float), np.asarray(s.hi, float)
+        spacing = (hi - lo) / np.maximum(1, np.round((hi - lo) / scene.dx))
+        inside = np.all((x >= lo - tol) & (x <= hi + tol), axis=1)
+        ratio[inside] = float(np.prod(spacing / scene.dx))
+    return ratio
+
+
 @ti.data_oriented
 class ForceSampler:
     """Sensors (Pa, the normal force over the patch area) and force gauges (N, or N/m in 2D, one component per
@@ -147,6 +163,7 @@ class ForceSampler:
         R, M = max(self.R, 1), max(sum(len(m) for m in members), 1)
         self.member_pid = ti.field(ti.i32, shape=M)
         self.member_region = ti.field(ti.i32, shape=M)
+        self.member_volume = ti.field(float, shape=M)   # own cell / dx^dim: 1 except on a solid's own lattice
         self.side_axis = ti.field(ti.i32, shape=R)
         self.side_sign = ti.field(ti.i32, shape=R)
         self.side_level = ti.field(float, shape=R)
@@ -157,6 +174,10 @@ class ForceSampler:
             self.member_pid.from_numpy(np.concatenate(members).astype(np.int32))
             self.member_region.from_numpy(np.concatenate([np.full(len(m), r, np.int32)
                                                           for r, m in enumerate(members)]))
+            # sensors divide by their columns times dx^(dim-1), which the cell ratio would cancel: forces only
+            vol = [np.ones(len(m)) if r < len(self.sensors) else cell_volume_ratio(scene, data.x[m])
+                   for r, m in enumerate(members)]
+            self.member_volume.from_numpy(np.concatenate(vol).astype(self.F.to_numpy().dtype))
             self.side_axis.from_numpy(np.array([s[0] for s in sides], np.int32))
             self.side_sign.from_numpy(np.array([s[1] for s in sides], np.int32))
             self.side_level.from_numpy(np.array([s[2] for s in sides], self.F.to_numpy().dtype))
@@ -203,7 +224,7 @@ class ForceSampler:
                     if ok:
                         gw = grad_w_cubic(xi - xj, self.h_inv, self.a_d)
                         acc += self.mass / self.pt.rho[j] * (self.pt.p[i] + self.pt.p[j]) * gw
-            self.F[r] += -(self.mass / self.rho0) * acc
+            self.F[r] += -(self.mass / self.rho0) * self.member_volume[m] * acc
 
 
 @ti.data_oriented

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 
 from .scene import (LATTICE_TOL, DampingZone, FluidBlock, Fluid, ForceGauge, Numerics, PressureProbe, Scene, Sensor,
                     Slope, SolidBox, SurgeFront, Tank, WaveGauge, WaveMaker, whole_spacings)
@@ -357,14 +356,6 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
         found.append((n, (x_p + plate_x + sx,) + (() if dim == 2 else (y_c + sy,)) + (lo_z,)))
     gauges = tuple(replace(g, position=(g.position[0],) + (() if dim == 2 else (y_c,))) for g in base.gauges
                    if not g.name.startswith("r"))
-    spacing = [s / max(1, round(s / dx)) for s in box.size[:-1]]
-    scale = float(np.prod([dx / s for s in spacing]))
-    if plate and abs(scale - 1.0) > 0.01:
-        warnings.warn(f"plate_impact: the plate's sides are no whole number of dx = {dx:g} m, so its own lattice "
-                      f"has spacing {', '.join(f'{s:.4g}' for s in spacing)} m; with every particle of the same mass "
-                      f"its uplift force reads {scale:.3f} x the pressure on it (the sensors divide by dx^2 per "
-                      f"column and are unaffected). Use a dx that divides {plate_length:g} and the plate's width "
-                      f"for an exact uplift", UserWarning, stacklevel=2)
     if clearance < dx and plate:
         warnings.warn(f"plate_impact: the clearance {clearance:g} m between still water and the plate is under "
                       f"dx = {dx:g} m, so the air gap is under-resolved (the paper's own dx = 5 cm run has this): "

@@ -138,14 +138,6 @@ def test_bad_input_is_refused_before_compute(kw, match):
         quiet(**{"dim": 3, "dx": 0.05, **kw})
 
 
-def test_a_plate_off_the_dx_lattice_warns_that_its_uplift_is_scaled():
-    with pytest.warns(UserWarning, match=r"uplift force reads 0\.92"):
-        scenes.plate_impact(dim=3, dx=0.08)                 # 0.75 m is 9.4 spacings: 9 sites of 0.0833 m
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        scenes.plate_impact(dim=2, dx=0.025)                # 30 sites of dx: exact
-
-
 def test_a_clearance_under_dx_warns_that_the_gap_is_under_resolved():
     with pytest.warns(UserWarning, match="under-resolved"):
         scenes.plate_impact(dim=3, dx=0.05)
@@ -227,9 +219,8 @@ def test_quick_demo_writes_every_output(tmp_path):
 # -- the physical checks of issue 5 on the 2D strip (slow: about three minutes) --------------------------------
 # No measured series of this case is public; the bounds are the reference notes' (tests/data/README.md):
 # peaks in 0.3-10 kPa, repeating at T within 1 %, onsets lagging row to row by about x / c. The strip is run at
-# dx = 0.04 m to 16 s (seven waves). At the paper's dx = 0.05 m the 3.75 cm gap is under one spacing and one
-# sensor of five saw only two of four waves (191 Pa); at dx = 0.025 m a particle thrown up at the plate's
-# leading edge leaves the grid at 7.5 s at two threads (docs/stability.md item 15), though not at one.
+# dx = 0.04 m to 16 s (seven waves): the coarsest strip whose uplift impulse has settled (within 5 % of
+# dx = 0.025 m's, README, Accuracy), at a cost the slow suite can carry.
 
 @pytest.fixture(scope="module")
 def plate_2d(tmp_path_factory):

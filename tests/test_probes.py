@@ -101,3 +101,29 @@ def test_sensor_off_every_solid_face_is_a_clear_error():
         Scene(**base, sensors=(Sensor("y", (0.75, 0.5), normal="+y"),))
     with pytest.raises(ValueError, match="must be one of"):
         Sensor("bad", (0.0, 0.0), normal="up")
+
+
+@pytest.mark.parametrize("length, reads_before", [(0.24, 1.0), (0.26, 0.923), (0.30, 1.067)])
+def test_force_on_a_block_whose_side_is_no_whole_number_of_dx_is_its_load(length, reads_before):
+    """2D, dx = 0.04 m: a block `length` long and 0.2 m high on the bed of water 0.8 m deep, the hydrostatic
+    pressure rho g (d - z) set on every particle. The water presses the block's top down with rho g (d - 0.2)
+    per metre of its length. At 0.26 and 0.30 m (6.5 and 7.5 dx) the block's own lattice has 6 and 8 sites
+    of 0.0433 and 0.0375 m; each of its particles counts its own cell, and counting dx^2 for all of them read
+    dx/s = 0.923 and 1.067 times the load (measured: the same to 0.6 %)."""
+    dx, d = 0.04, 0.8
+    block = SolidBox(lo=(0.32, 0.0), hi=(0.32 + length, 0.2))
+    water = [((0.0, 0.0), (0.32, d)), ((0.32 + length, 0.0), (1.0, d)), ((0.32, 0.2), (0.32 + length, d))]
+    sc = Scene(name="block", dim=2, dx=dx, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
+               fluid=tuple(FluidBlock(lo=lo, hi=hi) for lo, hi in water), solids=(block,),
+               forces=(taisph.ForceGauge("block", lo=block.lo, hi=block.hi),), t_end=0.3)
+    sim = Simulation(sc)
+    sim.step()                                      # builds the pair list
+    pt = sim.particles
+    n = int(pt.rows[None])
+    p = pt.p.to_numpy()
+    p[:n] = RHO_G * np.maximum(d - pt.x.to_numpy()[:n, 1], 0.0)
+    pt.p.from_numpy(p)
+    _, force = sim.forces.sample(sim.pairs)
+    spacing = length / round(length / dx)
+    assert dx / spacing == pytest.approx(reads_before, abs=1e-3)
+    assert -force[1] / (RHO_G * (d - 0.2) * length) == pytest.approx(1.0, abs=0.01)
