@@ -259,3 +259,47 @@ def test_2d_plate_onset_lags_follow_the_phase_speed(plate_2d):
     for row, v in plate_2d["row_lags"].items():
         if row > 0:
             assert v["lag"] == pytest.approx(v["expected"], rel=0.5), (row, v)
+
+
+# -- the physical checks of issue 5 in 3D (slow: about seven minutes) -----------------------------------------
+# The whole width 1.6 m at dx = 0.1 m to 12 s (four waves), the coarsest of the README's 3D resolution study.
+
+@pytest.fixture(scope="module")
+def plate_3d(tmp_path_factory):
+    import taisph
+    from taisph.impact import plate_summary
+    sc = quiet(dim=3, dx=0.1, t_end=12.0)
+    path = tmp_path_factory.mktemp("plate3d") / "plate.h5"
+    taisph.Simulation(sc).run(out=path)
+    return sc, plate_summary(taisph.read_run(path))
+
+
+def quasi_static_impulse(sc):
+    """The incident wave's hydrostatic head above the underside over one wave, rho g A int max(eta - s, 0) dt
+    with linear eta = (H/2) cos(omega t): what the plate would take if the water under it stood at the
+    undisturbed wave's level (its blockage and the water escaping beside it only lower it). N s."""
+    wm, plate = sc.wave_maker, sc.solids[0]
+    a, s = 0.5 * wm.H, plate.lo[-1] - sc.still_water_depth
+    theta = math.acos(s / a)
+    head_time = wm.T / math.pi * (a * math.sin(theta) - s * theta)
+    return sc.material.rho0 * sc.material.g * float(np.prod(np.asarray(plate.size[:-1]))) * head_time
+
+
+@pytest.mark.slow
+def test_3d_plate_peaks_repeat_at_T_lie_in_the_band_and_twins_agree(plate_3d):
+    """Measured (three runs: one thread, one thread at cg_tol 1e-7, two threads): sensor period 1.393-1.399 s,
+    significant peaks 322-1,573 Pa, twin sensors about the centre line a median 3-9 % of the mean peak apart,
+    uplift impulse 18-23 N s a wave against the quasi-static 37 N s. The onset lags are not tested here: at
+    this dx they fall on either side of x/c +- 50 % from run to run (49-86 % early at one thread, 30-47 % at
+    two; README, Accuracy)."""
+    from taisph.scenes import mirror_sensor
+    sc, s = plate_3d
+    assert s["windows"] >= 4
+    assert s["sensor_period"] == pytest.approx(s["T"], rel=0.01)
+    peaks = {n: e["sensor"]["significant"] for n, e in s["sensors"].items()}
+    assert all(300.0 <= p <= 10_000.0 for p in peaks.values()), peaks
+    mean = np.mean(list(peaks.values()))
+    twins = [abs(p - peaks[mirror_sensor(n)]) / mean for n, p in peaks.items() if n < mirror_sensor(n)]
+    assert np.median(twins) < 0.2, twins
+    assert 0 < s["uplift_impulse"] < quasi_static_impulse(sc)
+
