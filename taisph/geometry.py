@@ -243,13 +243,19 @@ def _mirrored_half(scene: Scene) -> ParticleData:
                         rho_open=data.rho_open[keep], mass=data.mass, volume=data.volume, face=data.face[keep])
 
 
+def solid_spacing(lo, hi, dx):
+    """A solid's own lattice: (sites, spacing) per axis, round(size/dx) sites of size / sites each."""
+    n = [max(1, int(round((hi[a] - lo[a]) / dx))) for a in range(len(lo))]
+    return n, [(hi[a] - lo[a]) / n[a] for a in range(len(lo))]
+
+
 def _solid_sites(lo, hi, dx, extra: int = 0):
-    """Sites of a solid's own lattice (round(size/dx) per axis, anchored at lo), and of that lattice extended by
-    `extra` sites beyond each face; returns (sites, inside-the-box mask)."""
+    """Sites of a solid's own lattice (solid_spacing, anchored at lo), and of that lattice extended by `extra`
+    sites beyond each face; returns (sites, inside-the-box mask)."""
     axes, inside = [], []
+    sites, spacing = solid_spacing(lo, hi, dx)
     for a in range(len(lo)):
-        n = max(1, int(round((hi[a] - lo[a]) / dx)))
-        s = (hi[a] - lo[a]) / n
+        n, s = sites[a], spacing[a]
         k = np.arange(-extra, n + extra)
         axes.append(lo[a] + (k + 0.5) * s)
         inside.append((k >= 0) & (k < n))

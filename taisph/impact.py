@@ -168,7 +168,8 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
     threshold (Pa) 0.1 rho g H by default. Returns plain numbers: per-sensor significant peak, peak count and
     period, suction share and oscillation (medians over waves), the median of the sensors' periods, the row
     onset lags against the phase speed, the significant uplift force (its threshold: the pressure threshold
-    times the plate's area) and its median per-wave impulse (N s: chaotic peaks scatter, impulses much less) and, for a full-width run, the largest difference between mirror sensors."""
+    times the plate's area) and its median per-wave impulse (N s: chaotic peaks scatter, impulses much less)
+    and, for a full-width run, the largest difference between mirror sensors."""
     from .scenes import mirror_sensor
     from .waves import LinearWave
 

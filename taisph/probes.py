@@ -21,6 +21,7 @@ import warnings
 import numpy as np
 import taichi as ti
 
+from .geometry import solid_spacing
 from .kernels import SUPPORT, alpha, grad_w_cubic, w_cubic
 from .kinds import Kind
 from .scene import NORMALS, SolidBox
@@ -129,18 +130,17 @@ def _wall_sets(scene, data):
 
 
 def cell_volume_ratio(scene, x):
-    """Each wall particle's own lattice cell over dx^dim: a SolidBox's lattice has round(size / dx) sites per
-    axis (geometry._solid_sites), so its spacing size / round(size / dx) differs from dx where the side is no
-    whole number of dx; tank walls and the paddle sit on the dx lattice (1). A force is a sum over the body's
-    particles of their volume times the pressure's pull on them: with the fluid's volume dx^dim for all of them
-    a plate of 9 sites of 0.0833 m across at dx = 0.08 m read 0.92 times its load."""
+    """Each wall particle's own lattice cell over dx^dim: a SolidBox's lattice (geometry.solid_spacing) has
+    spacing size / round(size / dx), not dx, where the side is no whole number of dx; tank walls and the paddle
+    sit on the dx lattice (1). A force is a sum over the body's particles of their volume times the pressure's
+    pull on them: with the fluid's volume dx^dim for all of them a plate of 9 sites of 0.0833 m across at
+    dx = 0.08 m read 0.92 times its load."""
     ratio = np.ones(len(x))
     tol = 1e-9 * scene.dx
     for s in scene.solids:
         lo, hi = np.asarray(s.lo, float), np.asarray(s.hi, float)
-        spacing = (hi - lo) / np.maximum(1, np.round((hi - lo) / scene.dx))
         inside = np.all((x >= lo - tol) & (x <= hi + tol), axis=1)
-        ratio[inside] = float(np.prod(spacing / scene.dx))
+        ratio[inside] = float(np.prod(np.asarray(solid_spacing(lo, hi, scene.dx)[1]) / scene.dx))
     return ratio
 
 

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import math
 
-
 from .scene import (LATTICE_TOL, DampingZone, FluidBlock, Fluid, ForceGauge, Numerics, PressureProbe, Scene, Sensor,
                     Slope, SolidBox, SurgeFront, Tank, WaveGauge, WaveMaker, whole_spacings)
 
