@@ -62,7 +62,7 @@ def _axis_sites(lo: float, hi: float, dx: float, layers_lo: int, layers_hi: int)
     return coords, inside
 
 
-def _in_box(x: np.ndarray, lo, hi, tol: float) -> np.ndarray:
+def in_box(x: np.ndarray, lo, hi, tol: float) -> np.ndarray:
     return np.all((x >= np.asarray(lo) - tol) & (x <= np.asarray(hi) + tol), axis=1)
 
 
@@ -138,12 +138,12 @@ def build_particles(scene: Scene) -> ParticleData:
     in_solid = np.zeros(len(grid), bool)
     if scene.wave_maker is not None:
         pad = scene.paddle_box()
-        in_solid |= _in_box(grid, pad.lo, pad.hi, tol)
+        in_solid |= in_box(grid, pad.lo, pad.hi, tol)
     in_solid &= interior
     # tank-lattice sites a solid's own lattice takes, or nearer than dx/2 to it: neither fluid, wall nor open
     shadowed = np.zeros(len(grid), bool)
     for s in scene.solids:
-        shadowed |= _in_box(grid, s.lo, s.hi, 0.5 * dx - tol)
+        shadowed |= in_box(grid, s.lo, s.hi, 0.5 * dx - tol)
     buried = np.zeros(len(grid), bool)  # sites deep inside a slope: neither wall nor fluid
     if scene.slope is not None:
         above_bed = grid[:, -1] - tank.lo[-1]
@@ -154,7 +154,7 @@ def build_particles(scene: Scene) -> ParticleData:
     buried |= shadowed
     in_fluid = np.zeros(len(grid), bool)
     for b in scene.fluid:
-        in_fluid |= _in_box(grid, b.lo, b.hi, tol)
+        in_fluid |= in_box(grid, b.lo, b.hi, tol)
     in_fluid &= interior & ~in_solid & ~shadowed
     is_wall = (~interior | in_solid) & ~buried
     open_space = interior & ~in_solid & ~shadowed
@@ -173,7 +173,7 @@ def build_particles(scene: Scene) -> ParticleData:
                               ((a == dim - 1) | (grid[:, a] < tank.hi[a] - SUPPORT * h))
         boxes = list(scene.solids) + ([scene.paddle_box()] if scene.wave_maker is not None else [])
         for s in boxes:
-            far_from_faces &= ~_in_box(grid, np.asarray(s.lo) - SUPPORT * h, np.asarray(s.hi) + SUPPORT * h, 0)
+            far_from_faces &= ~in_box(grid, np.asarray(s.lo) - SUPPORT * h, np.asarray(s.hi) + SUPPORT * h, 0)
         if scene.slope is not None:
             far_from_faces &= grid[:, -1] - tank.lo[-1] > scene.slope.height(grid[:, 0] + SUPPORT * h) + SUPPORT * h
         near &= ~far_from_faces
@@ -186,7 +186,7 @@ def build_particles(scene: Scene) -> ParticleData:
     kind_wall = np.full(len(x_wall), Kind.WALL, np.int8)
     if scene.wave_maker is not None:
         pad = scene.paddle_box()
-        in_pad = _in_box(grid, pad.lo, pad.hi, tol) & interior
+        in_pad = in_box(grid, pad.lo, pad.hi, tol) & interior
         paddle = in_pad[is_wall]
         kind_wall[paddle] = Kind.MOVING_WALL
         face_wall[~paddle] = _wall_faces(x_wall[~paddle], grid[near | in_pad], h, dim, dx)
@@ -273,13 +273,13 @@ def _solid_particles(scene: Scene, k: int, mass: float):
     sites, inside = _solid_sites(box.lo, box.hi, dx, extra=int(math.ceil(SUPPORT * h / dx)) + 1)
     tol = 1e-9 * dx
     t = scene.tank
-    ok = ~inside & _in_box(sites, t.lo, t.hi, -tol)
+    ok = ~inside & in_box(sites, t.lo, t.hi, -tol)
     for m, other in enumerate(scene.solids):
         if m != k:
-            ok &= ~_in_box(sites, other.lo, other.hi, 0.5 * dx - tol)
+            ok &= ~in_box(sites, other.lo, other.hi, 0.5 * dx - tol)
     if scene.wave_maker is not None:
         pad = scene.paddle_box()
-        ok &= ~_in_box(sites, pad.lo, pad.hi, 0.5 * dx - tol)
+        ok &= ~in_box(sites, pad.lo, pad.hi, 0.5 * dx - tol)
     x_s, x_open = sites[inside], sites[ok]
     rho_open = mass * kernel_sums(x_s, x_open, h, dim)
     return x_s, rho_open.copy(), rho_open, _wall_faces(x_s, x_open, h, dim, dx)

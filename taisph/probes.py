@@ -21,7 +21,7 @@ import warnings
 import numpy as np
 import taichi as ti
 
-from .geometry import solid_spacing
+from .geometry import in_box, solid_spacing
 from .kernels import SUPPORT, alpha, grad_w_cubic, w_cubic
 from .kinds import Kind
 from .scene import NORMALS, SolidBox
@@ -105,7 +105,7 @@ def _wall_sets(scene, data):
         if isinstance(owner, SolidBox):
             # only the solid's own particles: a patch at a plate's edge against a symmetry wall covers the plate's
             # half and its area counts only that half, so it reads the mean pressure there
-            ok &= np.all((xw >= np.asarray(owner.lo) - tol) & (xw <= np.asarray(owner.hi) + tol), axis=1)
+            ok &= in_box(xw, owner.lo, owner.hi, tol)
         for a in range(dim):
             if a != axis:
                 ok &= np.abs(xw[:, a] - c[a]) <= 0.5 * size + tol
@@ -119,7 +119,7 @@ def _wall_sets(scene, data):
         sides.append((axis, sign, float(c[axis])))
         areas.append(columns * dx ** (dim - 1))
     for fg in scene.forces:
-        ok = np.all((xw >= np.asarray(fg.lo) - tol) & (xw <= np.asarray(fg.hi) + tol), axis=1)
+        ok = in_box(xw, fg.lo, fg.hi, tol)
         sel = walls[ok]
         if len(sel) == 0:
             raise ValueError(f"force {fg.name!r}: its box {fg.lo}-{fg.hi} holds no wall particle")
@@ -138,9 +138,8 @@ def cell_volume_ratio(scene, x):
     ratio = np.ones(len(x))
     tol = 1e-9 * scene.dx
     for s in scene.solids:
-        lo, hi = np.asarray(s.lo, float), np.asarray(s.hi, float)
-        inside = np.all((x >= lo - tol) & (x <= hi + tol), axis=1)
-        ratio[inside] = float(np.prod(np.asarray(solid_spacing(lo, hi, scene.dx)[1]) / scene.dx))
+        spacing = np.asarray(solid_spacing(s.lo, s.hi, scene.dx)[1])
+        ratio[in_box(x, s.lo, s.hi, tol)] = float(np.prod(spacing / scene.dx))
     return ratio
 
 
