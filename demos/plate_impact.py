@@ -191,14 +191,16 @@ def figures(out, runs, summaries, scene):
     width = 0.8 / len(labels)
     for i, label in enumerate(labels):
         vals = [value_of(summaries[label], n) / 1e3 for n in range(1, 26)]
-        ax.bar(np.arange(1, 26) + (i - 0.5 * (len(labels) - 1)) * width, vals, width, label=label)
+        errs = [value_of(summaries[label], n, key="significant_error") / 1e3 for n in range(1, 26)]
+        ax.bar(np.arange(1, 26) + (i - 0.5 * (len(labels) - 1)) * width, vals, width, label=label,
+               yerr=np.nan_to_num(errs), capsize=2, error_kw=dict(lw=0.8))
     ax.set_xlabel("sensor")
     ax.set_ylabel("significant peak (kPa)")
     ax.set_xticks(range(1, 26))
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, axis="y")
     ax.set_title("significant peak pressure: mean of the highest third of per-wave peaks (no bar: no wave above "
-                 "0.1 rho g H)", fontsize=9)
+                 "0.1 rho g H; whiskers: its standard error over the waves)", fontsize=9)
     fig.tight_layout()
     files.append(out / "fig8_significant.png")
     fig.savefig(files[-1], dpi=110)
@@ -240,10 +242,11 @@ def write_summary(out, a, scene, costs, summaries, warnings_, render_info, files
         lines.append(f"| {label} | {c['particles']:,} | {c['steps']} | {c['wall_s']:.0f} | {c['ms_per_step']:.0f} | "
                      f"{c['particle_steps_per_s']:.3g} | {c['cg_iters']:.1f} |")
     lines += ["", "Significant peak pressure (Pa; mean of the highest third of per-wave peaks, paper's sensor "
-              "estimate / Shepard probe):", "",
+              "estimate ± its bootstrap standard error over the waves / Shepard probe):", "",
               "| sensor | row | " + " | ".join(summaries) + " |", "|---|---|" + "---|" * len(summaries)]
     for n in range(1, 26):
-        cells = [f"{value_of(s, n):.0f} / {value_of(s, n, 'probe'):.0f}" for s in summaries.values()]
+        cells = [f"{value_of(s, n):.0f} ± {value_of(s, n, key='significant_error'):.0f} / "
+                 f"{value_of(s, n, 'probe'):.0f}" for s in summaries.values()]
         lines.append(f"| {n} | {(n - 1) // 5} | " + " | ".join(cells) + " |")
     lines += ["", "Checks:", ""]
     for label, s in summaries.items():
@@ -253,7 +256,8 @@ def write_summary(out, a, scene, costs, summaries, warnings_, render_info, files
         suc = np.nanmedian([e["sensor"]["suction_share"] for e in s["sensors"].values()])
         lines += [f"- **{label}**: {s['windows']} waves analysed from {s['t_start']:.1f} s; sensor peaks every "
                   f"{s['sensor_period']:.3f} s (median; T = {s['T']}), uplift every {s['uplift_period']:.3f} s, "
-                  f"significant uplift {s['uplift_significant']:.4g} N, median uplift impulse "
+                  f"significant uplift {s['uplift_significant']:.4g} ± {s['uplift_significant_error']:.2g} N, "
+                  f"median uplift impulse "
                   f"{s['uplift_impulse']:.3g} N s per wave"
                   f"{' (on the modelled half of the plate)' if s['half_width'] else ''}; significant peaks "
                   f"{s['peak_range'][0]:.0f}-"

@@ -14,7 +14,12 @@ that the impacts lie mid-window (the phase of the series' largest value). In eac
 
 The **significant peak pressure** (the paper: "the average value of the largest peak pressure") is defined
 here as the mean of the highest third of the per-wave peaks, like the significant wave height H1/3; with
-fewer than three waves it is the largest peak.
+fewer than three waves it is the largest peak. Its **standard error** (`significant_error`) is the spread of
+that statistic over the waves: the standard deviation of the significant peak of bootstrap resamples of the
+per-wave peaks (drawn with replacement, a fixed seed, so the figure is reproducible). Two runs whose significant
+peaks differ by less than about twice their combined standard error are not distinguishable with the waves
+they have. The bootstrap reads the scatter well from about 15 waves on (within 10 % for normally scattered
+peaks) and too low with few (by some 40 % with four waves, a 12 s run, where the statistic is the largest peak).
 """
 from __future__ import annotations
 
@@ -45,6 +50,10 @@ class Impacts:
         return significant_peak(self.peak)
 
     @property
+    def significant_error(self) -> float:
+        return significant_error(self.peak)
+
+    @property
     def period(self) -> float:
         """Mean time between the peaks of consecutive windows (s; a dry window between two wet ones breaks the
         pair); NaN without such a pair."""
@@ -63,6 +72,21 @@ def significant_peak(peaks, fraction: float = 1 / 3) -> float:
     if len(peaks) == 0:
         return math.nan
     return float(peaks[: max(1, int(math.floor(fraction * len(peaks) + 1e-9)))].mean())
+
+
+def significant_error(peaks, fraction: float = 1 / 3, resamples: int = 2000, seed: int = 0) -> float:
+    """Bootstrap standard error of `significant_peak(peaks, fraction)`: the standard deviation of the
+    significant peak over `resamples` resamples of the peaks with replacement (generator seeded by `seed`);
+    NaN for fewer than two peaks (one wave says nothing about the spread)."""
+    peaks = np.asarray(peaks, float)
+    if not (isinstance(resamples, int) and resamples >= 2):
+        raise ValueError(f"resamples={resamples!r} must be an integer >= 2, e.g. 2000")
+    if len(peaks) < 2:
+        return math.nan
+    draws = np.random.default_rng(seed).choice(peaks, size=(resamples, len(peaks)), replace=True)
+    k = max(1, int(math.floor(fraction * len(peaks) + 1e-9)))
+    top = -np.sort(-draws, axis=1)[:, :k].mean(axis=1)
+    return float(np.std(top, ddof=1))
 
 
 def impact_windows(t, p, T: float, t_start: float = 0.0, t_stop: float | None = None):
@@ -194,7 +218,8 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
             im = impacts(t, run.probes[key], T, threshold=threshold, suction=suction, windows=windows)
             if kind == "sensor":
                 found[name] = im
-            entry[kind] = dict(significant=im.significant, waves=im.n, period=im.period,
+            entry[kind] = dict(significant=im.significant, significant_error=im.significant_error,
+                               waves=im.n, period=im.period,
                                max=float(im.peak.max()) if im.n else math.nan,
                                suction_share=float(np.median(im.suction_share)) if im.n else math.nan,
                                oscillation=float(np.median(im.oscillation)) if im.n else math.nan,
@@ -218,7 +243,8 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
     return dict(T=T, c=wave.c, t_start=t_start, t_end=float(t[-1]), threshold=threshold, windows=len(windows),
                 half_width=half, sensors=sensors, row_lags=lag_rows,
                 sensor_period=float(np.median(periods)) if periods else math.nan,
-                uplift_significant=up.significant, uplift_period=up.period, uplift_waves=up.n,
+                uplift_significant=up.significant, uplift_significant_error=up.significant_error,
+                uplift_period=up.period, uplift_waves=up.n,
                 uplift_impulse=float(np.median(up.impulse)) if up.n else math.nan,
                 peak_range=(float(min(all_sig)), float(max(all_sig))) if all_sig else (math.nan,) * 2,
                 mirror_difference=asym)

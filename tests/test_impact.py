@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from taisph.impact import impact_windows, impacts, row_lags, significant_peak
+from taisph.impact import impact_windows, impacts, row_lags, significant_error, significant_peak
 
 T = 1.4
 
@@ -104,3 +104,20 @@ def test_bad_series_are_refused():
         impacts(np.arange(5.0), np.arange(4.0), T)
     with pytest.raises(ValueError, match="positive period"):
         impact_windows(np.arange(5.0), np.arange(5.0), 0.0)
+
+
+def test_significant_error_reads_the_scatter_of_the_significant_peak_over_waves():
+    """Against the true spread of the statistic (many independent sets of waves): close with 15 waves, the
+    documented underestimate with four; reproducible (fixed seed); NaN with one wave."""
+    rng = np.random.default_rng(7)
+    for n, lo, hi in ((15, 0.8, 1.1), (4, 0.5, 0.8)):
+        sets = rng.normal(1000.0, 200.0, size=(400, n))
+        true = np.std([significant_peak(s) for s in sets], ddof=1)
+        est = np.mean([significant_error(s, resamples=400) for s in sets])
+        assert lo < est / true < hi, (n, est, true)
+    peaks = sets[0]
+    assert significant_error(peaks) == significant_error(peaks)
+    assert significant_error([5.0, 5.0, 5.0]) == 0.0
+    assert math.isnan(significant_error([900.0]))
+    with pytest.raises(ValueError, match="resamples"):
+        significant_error(peaks, resamples=1)
