@@ -52,7 +52,8 @@ def _bench(args):
     from .bench import main
 
     init(arch=args.arch, fp64={"auto": None, "f64": True, "f32": False}[args.precision], quiet=args.json)
-    main(sizes=args.sizes, steps=args.steps, as_json=args.json, preconditioners=args.preconditioner)
+    main(sizes=args.sizes, steps=args.steps, as_json=args.json, preconditioners=args.preconditioner,
+         neighbour_lists=args.neighbour_list)
     return 0
 
 
@@ -102,6 +103,8 @@ def main(argv=None) -> int:
     b.add_argument("--steps", type=int, default=10)
     b.add_argument("--preconditioner", nargs="+", choices=("jacobi", "multilevel"), default=["jacobi"],
                    help="CG preconditioners to time, each at every size, in this one run")
+    b.add_argument("--neighbour-list", nargs="+", choices=("verlet", "direct"), default=["verlet"],
+                   help="neighbour lists to time (Numerics.neighbour_list), each with every size and preconditioner")
     b.add_argument("--arch", choices=("auto", "cpu", "cuda"), default="auto")
     b.add_argument("--precision", choices=("auto", "f64", "f32"), default="auto")
     b.set_defaults(func=_bench)

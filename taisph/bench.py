@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import platform
 import resource
 import statistics
@@ -55,8 +56,10 @@ def field_bytes(obj) -> int:
     total = 0
     items = list(vars(obj).values())
     items += [v for d in items if isinstance(d, dict) for v in d.values()]
+    seen = set()
     for f in items:
-        if isinstance(f, ti.Field):
+        if isinstance(f, ti.Field) and id(f) not in seen:   # a field shared under two names counts once
+            seen.add(id(f))
             comps = f.n * f.m if isinstance(f, ti.MatrixField) else 1
             total += int(np.prod(f.shape)) * comps * to_numpy_type(f.dtype)().itemsize
     return total
@@ -64,7 +67,8 @@ def field_bytes(obj) -> int:
 
 def memory_breakdown(sim) -> dict:
     """Bytes per particle of every per-particle and per-pair field a Simulation allocates, by owner."""
-    parts = dict(particles=field_bytes(sim.particles), candidate_list=field_bytes(sim.candidates),
+    parts = dict(particles=field_bytes(sim.particles),
+                 candidate_list=0 if sim.candidates is sim.pairs else field_bytes(sim.candidates),
                  pair_list=field_bytes(sim.pairs), pressure_solver=field_bytes(sim.ppe),
                  grid=field_bytes(sim.grid), operators=field_bytes(sim.ops))
     if sim.ppe.multilevel is not None:
@@ -82,11 +86,22 @@ def cg_iteration_bytes(n: int, pairs: int, fb: int) -> int:
     return pairs * per_pair + n * per_particle
 
 
-def run_case(n_target: int, steps: int, warmup: int = 2, preconditioner: str = "jacobi") -> dict:
+def resident_mb() -> float:
+    """The process's resident memory now (MB; Linux /proc, NaN elsewhere)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2 ** 20
+    except (OSError, ValueError, IndexError):
+        return math.nan
+
+
+def run_case(n_target: int, steps: int, warmup: int = 2, preconditioner: str = "jacobi",
+             neighbour_list: str = "verlet") -> dict:
     from .simulation import Simulation
 
     backend = ensure_init()
-    sc = bench_scene(n_target, cg_preconditioner=preconditioner)
+    sc = bench_scene(n_target, cg_preconditioner=preconditioner, neighbour_list=neighbour_list)
+    rss0 = resident_mb()
     sim = Simulation(sc)
     for _ in range(warmup):  # compile every kernel
         sim.step()
@@ -110,7 +125,8 @@ def run_case(n_target: int, steps: int, warmup: int = 2, preconditioner: str = "
     if ml is not None:  # the multilevel apply reads r, diag, unknown, cell_of and members, writes z
         nbytes += sim.n * (3 * fb + 3 * 4)
     return dict(
-        case=f"hydrostatic3d_{sim.n // 1000}k_{preconditioner}", preconditioner=preconditioner, n_particles=sim.n, n_fluid=sim.data.n_fluid, dx=sc.dx,
+        case=f"hydrostatic3d_{sim.n // 1000}k_{preconditioner}_{neighbour_list}", preconditioner=preconditioner,
+        neighbour_list=neighbour_list, n_particles=sim.n, n_fluid=sim.data.n_fluid, dx=sc.dx,
         steps=steps, wall_s=wall, ms_per_step=1e3 * wall / steps,
         ms_neighbour=1e3 * statistics.mean(r["wall_neighbour"] for r in rows),
         ms_operators=1e3 * statistics.mean(r["wall_operators"] for r in rows),
@@ -121,18 +137,19 @@ def run_case(n_target: int, steps: int, warmup: int = 2, preconditioner: str = "
         pairs_per_particle=sim.pairs.n_pairs / sim.n,
         cg_iter_ms=1e3 * t_iter, cg_iter_bytes=nbytes,
         peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        case_rss_mb=resident_mb() - rss0,   # what this case added to the process (the runtime excluded)
         field_bytes_per_particle=memory_breakdown(sim),
         arch=backend.arch, precision=backend.precision,
     )
 
 
 def main(sizes=(50_000, 231_000), steps: int = 10, as_json: bool = False,
-         preconditioners=("jacobi",)) -> list[dict]:
+         preconditioners=("jacobi",), neighbour_lists=("verlet",)) -> list[dict]:
     backend = ensure_init()
     bw = memory_copy_bandwidth()
     out = []
-    for n, pc in [(n, pc) for n in sizes for pc in preconditioners]:
-        r = run_case(int(n), steps, preconditioner=pc)
+    for n, pc, nl in [(n, pc, nl) for n in sizes for pc in preconditioners for nl in neighbour_lists]:
+        r = run_case(int(n), steps, preconditioner=pc, neighbour_list=nl)
         r["copy_bandwidth_gb_s"] = bw / 1e9
         r["cg_iter_vs_stream"] = r["cg_iter_ms"] / 1e3 / (r["cg_iter_bytes"] / bw)
         r["machine"] = f"{platform.machine()} {platform.processor() or ''} {platform.node()}".strip()
@@ -148,7 +165,8 @@ def main(sizes=(50_000, 231_000), steps: int = 10, as_json: bool = False,
                   f"{r['cg_iters_mean']:.0f} CG iterations)\n"
                   f"  {r['particle_steps_per_s']:.3g} particle-steps/s; {r['pairs_per_particle']:.1f} pairs/particle;"
                   f" peak RSS {r['peak_rss_mb']:.0f} MB ({r['peak_rss_mb'] * 2 ** 20 / r['n_particles'] / 1e3:.2f} kB"
-                  f" per particle)\n"
+                  f" per particle), this case added {r['case_rss_mb']:.0f} MB "
+                  f"({r['case_rss_mb'] * 2 ** 20 / r['n_particles'] / 1e3:.2f} kB per particle)\n"
                   f"  fields {fields['total']:.0f} B per particle: "
                   + ", ".join(f"{k.replace('_', ' ')} {v:.0f}" for k, v in fields.items() if k != "total") + "\n"
                   f"  CG iteration {r['cg_iter_ms']:.2f} ms for {r['cg_iter_bytes'] / 1e6:.1f} MB = "

@@ -87,6 +87,7 @@ class CellGrid:
         self.fill = ti.field(ti.i32, shape=self.total)
         self.members = ti.field(ti.i32, shape=cap)   # particle indices in cell order
         self.escaped = ti.field(ti.i32, shape=())    # 1 + index of a particle outside the grid, 0 if none
+        self.pair_total = ti.field(ti.i64, shape=())  # count_pairs' sum
         self.scan = Scan(max(cap, self.total) + 1)
         self._lo = ti.Vector(list(self.lo))
         self._nc = ti.Vector(list(int(c) for c in self.ncell))
@@ -132,6 +133,32 @@ class CellGrid:
         """Permute the particles into cell order (locality for every later pass), then re-bin."""
         self.pt.permute(self.members)
         self._identity()
+
+    def count_pairs(self, radius: float) -> int:
+        """Pairs (i, j != i) of the binned particles closer than `radius` (<= cell_size), counting only: what a
+        pair list would hold, to size one before it is allocated."""
+        if radius > self.cell_size * (1 + 1e-12):
+            raise ValueError(f"radius {radius} exceeds the cell size {self.cell_size}")
+        self.pair_total[None] = 0
+        self._count_pairs(radius * radius)
+        return int(self.pair_total[None])
+
+    @ti.kernel
+    def _count_pairs(self, r2: float):
+        for i in range(self.pt.n[None]):
+            xi = self.pt.x[i]
+            ci = self.cell_coord(xi)
+            k = 0
+            for off in ti.static(ti.grouped(ti.ndrange(*([(-1, 2)] * self.dim)))):
+                c = ci + off
+                if self.inside(c):
+                    cell = self.linear(c)
+                    for s in range(self.start[cell], self.start[cell + 1]):
+                        j = self.members[s]
+                        d = xi - self.pt.x[j]
+                        if j != i and d.dot(d) < r2:
+                            k += 1
+            ti.atomic_add(self.pair_total[None], ti.cast(k, ti.i64))
 
     @ti.kernel
     def _count(self):
@@ -193,7 +220,8 @@ class PairList:
             counts = self.count.to_numpy()[:n]
             i = int(np.argmax(counts))  # the most crowded particle: where the overflow is
             raise PairCapacityError(f"the {self.name} list needs {total:,} pairs but {self.pair_capacity:,} were "
-                                    f"preallocated; raise Numerics.max_neighbours to at least {need + 8}",
+                                    f"preallocated; raise Numerics.max_neighbours to at least {need + 8} (or "
+                                    f"pair_room)",
                                     step=step, time=time, pairs=total, particle=int(self.pt.pid[i]),
                                     neighbours=int(counts[i]),
                                     position=tuple(round(float(c), 6) for c in self.pt.x[i].to_numpy()))

@@ -49,12 +49,17 @@ class Particles:
         self.n = ti.field(ti.i32, shape=())      # particles in the fields: the scene's own, then mirror ghosts
         self.rows = ti.field(ti.i32, shape=())   # the scene's own particles (n without ghosts)
         self.image = scal(ti.i32) if mirror else None  # mirror scenes: the particle each ghost copies
-        self._tmp = {name: self._like(getattr(self, name)) for name in self.persistent}
+        # the reorder's scratch: one field per kind of persistent field (fields of a kind take turns in it)
+        scratch = {}
+        self._tmp = {name: self._like(getattr(self, name), scratch) for name in self.persistent}
 
-    def _like(self, f):
-        if isinstance(f, ti.MatrixField):
-            return ti.Vector.field(f.n, f.dtype, shape=self.capacity)
-        return ti.field(f.dtype, shape=self.capacity)
+    def _like(self, f, scratch: dict):
+        vector = isinstance(f, ti.MatrixField)
+        key = (f.dtype, f.n if vector else 0)
+        if key not in scratch:
+            scratch[key] = ti.Vector.field(f.n, f.dtype, shape=self.capacity) if vector else \
+                ti.field(f.dtype, shape=self.capacity)
+        return scratch[key]
 
     # -- host transfer -------------------------------------------------------------------------------------
     def load(self, data: ParticleData):

@@ -60,6 +60,7 @@ CHOICES = {
     "predictor": ("full", "half"),
     "pressure_guess": ("previous", "extrapolated", "zero"),
     "cg_preconditioner": ("jacobi", "multilevel"),
+    "neighbour_list": ("verlet", "direct"),
 }
 
 # free_surface="divergence": div r below this marks the free surface (Lee et al. 2008: 1.5 in 2D, 2.4 in 3D;
@@ -364,7 +365,14 @@ class Numerics:
     headroom: float = 0.5               # the grid reaches this * the tank's height above its open top (spray
     #                                     above it stops the run with ParticleEscapeError)
     max_particles: int = 20_000_000     # capacity guard, checked before any allocation
-    max_neighbours: int | None = None   # mean pair-list entries per particle to preallocate (None: from dx, h)
+    max_neighbours: int | None = None   # mean pair-list entries per particle to preallocate (None: pair_room
+    #                                     times the pairs counted at the start; mirrored scenes: from dx, h)
+    pair_room: float = 1.2              # max_neighbours=None: pair capacity over the pairs counted at t = 0
+    #                                     (a run grows them by 1-6 %: docs/performance.md)
+    neighbour_list: str = "verlet"      # "verlet": a candidate list within 2h + skin walked from the cells once a
+    #                                     step, the pairs within 2h at r* filtered from it; "direct": no
+    #                                     candidate list, the pairs within 2h walked from the cells at r^n and at
+    #                                     r* (less memory, a second cell walk)
     mirror_room: float = 2.0            # Scene.mirror: room for this times the first step's mirror ghosts
 
     @property
@@ -401,6 +409,9 @@ class Numerics:
         if not (isinstance(self.dt_floor, (int, float)) and 0 <= self.dt_floor < 1):
             raise ValueError(f"Numerics.dt_floor={self.dt_floor!r} must be in [0, 1) (a fraction of the time step's "
                              f"force, viscous and dt_max limits; 0 turns the guard off)")
+        if not (isinstance(self.pair_room, (int, float)) and 1 <= self.pair_room <= 10):
+            raise ValueError(f"Numerics.pair_room={self.pair_room!r} must be in [1, 10] (pair capacity over the "
+                             f"pairs counted at the start; 1.2 leaves room for the few per cent that disorder adds)")
         if not (isinstance(self.mirror_room, (int, float)) and 1 <= self.mirror_room < math.inf):
             raise ValueError(f"Numerics.mirror_room={self.mirror_room!r} must be a finite number >= 1 (room for that "
                              f"times the first step's mirror ghosts)")

@@ -104,11 +104,6 @@ class Simulation:
         self.data = data
         self.n = data.n
         self.gravity = tuple([0.0] * (dim - 1) + [-scene.material.g])
-        if num.max_neighbours is not None:
-            per_cand = per_pair = num.max_neighbours
-        else:
-            per_cand = math.ceil(PAIR_MARGIN * neighbours_per_particle(dim, dx, self.r_list)) + 4
-            per_pair = math.ceil(PAIR_MARGIN * neighbours_per_particle(dim, dx, SUPPORT * self.h)) + 4
         capacity = self.n
         if scene.mirror:  # room for the mirror ghosts: those of the first step times Numerics.mirror_room
             first = ghost_count(data.x, scene.tank.lo[1], self.r_list)
@@ -126,13 +121,16 @@ class Simulation:
         hi = np.asarray(scene.tank.hi) + (layers + 1) * dx
         hi[-1] = scene.tank.hi[-1] + num.headroom * scene.tank.size[-1]  # headroom above the open top
         self.grid = CellGrid(pt, lo, hi, self.r_list)
-        self.candidates = PairList(pt, self.n * per_cand, self.grid.scan, "candidate")
-        self.pairs = PairList(pt, self.n * per_pair, self.grid.scan, "pair")
+        self.direct = num.neighbour_list == "direct"
+        cand_cap, pair_cap = self._pair_capacities()
+        self.pairs = PairList(pt, pair_cap, self.grid.scan, "pair")
+        # "direct": one list, the pairs within 2h, serves the operators at r^n too (walked from the cells twice)
+        self.candidates = self.pairs if self.direct else PairList(pt, cand_cap, self.grid.scan, "candidate")
         self.ops = Operators(pt, h=self.h, mass=data.mass, variant=num.variant, eta_factor=num.eta_factor,
                              cond_max=num.correction_cond_max, nu=scene.material.nu,
                              nu_artificial=scene.nu_artificial, pressure_gradient=num.pressure_gradient,
                              rho0=scene.material.rho0)
-        self.ppe = PressureSolver(pt, self.n * per_pair, h=self.h, mass=data.mass, variant=num.variant,
+        self.ppe = PressureSolver(pt, pair_cap, h=self.h, mass=data.mass, variant=num.variant,
                                   eta_factor=num.eta_factor, free_surface_ratio=num.free_surface_ratio,
                                   tol=num.cg_tol, max_iter=num.cg_max_iter,
                                   source=num.source, relaxation=num.density_relaxation,
@@ -162,6 +160,22 @@ class Simulation:
         self.samples = {"probes": np.zeros(0), "wet": np.zeros(0), "gauges": np.zeros(0), "forces": np.zeros(0)}
         self.last_stats: dict = {}
 
+    def _pair_capacities(self) -> tuple[int, int]:
+        """Entries to preallocate for the candidate list (within 2h + skin) and the pair list (within 2h):
+        Numerics.max_neighbours per particle when given; else pair_room times the pairs of the particles as
+        they start (binned once here); a mirrored scene, whose ghosts' pairs do not exist before the first
+        step, from the lattice count of a full support times PAIR_MARGIN."""
+        num, n = self.scene.numerics, self.n
+        if num.max_neighbours is not None:
+            return n * num.max_neighbours, n * num.max_neighbours
+        radii = (self.r_list, SUPPORT * self.h)
+        if self.scene.mirror:
+            dim, dx = self.scene.dim, self.scene.dx
+            return tuple(n * (math.ceil(PAIR_MARGIN * neighbours_per_particle(dim, dx, r)) + 4) for r in radii)
+        self.grid.bin()
+        cand = 0 if self.direct else self.grid.count_pairs(radii[0])
+        return tuple(math.ceil(num.pair_room * c) + 64 for c in (cand, self.grid.count_pairs(radii[1])))
+
     # -- one step -------------------------------------------------------------------------------------------
     def next_dt(self) -> float:
         num = self.scene.numerics
@@ -184,7 +198,10 @@ class Simulation:
         if self.mirror is not None:
             mirror.make(k, t)
             self.grid.bin(k, t)
-        self.candidates.build_from_cells(self.grid, self.r_list, k, t)
+        if self.direct:
+            self.pairs.build_from_cells(self.grid, SUPPORT * self.h, k, t)
+        else:
+            self.candidates.build_from_cells(self.grid, self.r_list, k, t)
         ti.sync()
         c1 = _time.perf_counter()
         ops.density(self.candidates, self.particles.rho_n)
@@ -207,9 +224,13 @@ class Simulation:
                 mirror.drop(fold=False)   # mid-step: the corrector still needs r^n of every particle
                 mirror.make(k, t)
             self.grid.bin(k, t)
-            self.candidates.build_from_cells(self.grid, self.r_list, k, t)
+            if not self.direct:
+                self.candidates.build_from_cells(self.grid, self.r_list, k, t)
             rebuilds = 1
-        self.pairs.build_from(self.candidates, SUPPORT * self.h, k, t)
+        if self.direct:  # r* is within skin/2 of the binned positions: the cells of size 2h + skin still cover 2h
+            self.pairs.build_from_cells(self.grid, SUPPORT * self.h, k, t)
+        else:
+            self.pairs.build_from(self.candidates, SUPPORT * self.h, k, t)
         ti.sync()
         c3 = _time.perf_counter()
         ops.density(self.pairs, self.particles.rho)

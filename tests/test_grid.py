@@ -45,6 +45,18 @@ def test_neighbour_list_equals_brute_force_in_a_tank_with_walls_and_corners(dim)
     assert len(pairs.to_sets()[corner]) > 0
 
 
+@pytest.mark.parametrize("dim", [2, 3])
+def test_count_pairs_equals_the_brute_force_count(dim):
+    """What sizes the pair lists before they exist: the pairs closer than a radius, counted on the cells."""
+    rng = np.random.default_rng(10 + dim)
+    x = rng.uniform(0, 0.5 if dim == 3 else 1.0, (600, dim))
+    pt, grid, pairs, data, h = particle_set(x, dx=0.05)
+    for radius in (SUPPORT * h, 0.7 * SUPPORT * h):
+        assert grid.count_pairs(radius) == sum(len(s) for s in brute_force_pairs(x, radius))
+    with pytest.raises(ValueError, match="cell size"):
+        grid.count_pairs(1.5 * grid.cell_size)
+
+
 def test_cell_sort_puts_particles_in_cell_order_and_keeps_their_identity():
     rng = np.random.default_rng(3)
     x = rng.uniform(0, 1, (500, 2))
@@ -72,3 +84,27 @@ def test_pair_capacity_overflow_raises_before_writing():
     small = PairList(pt, 100, grid.scan, "test")
     with pytest.raises(PairCapacityError, match="max_neighbours"):
         small.build_from_cells(grid, SUPPORT * h)
+
+
+@pytest.mark.parametrize("dim,steps", [(2, 25), (3, 4)])
+def test_the_direct_neighbour_list_gives_the_verlet_list_run_bit_for_bit(dim, steps):
+    """Numerics.neighbour_list="direct" walks the pairs within 2h from the cells at r^n and at r* instead of
+    filtering them from a candidate list: the same pairs in the same order, so with shifting off a dam break
+    runs identically. Shifting, evaluated at r^{n+1}, sees the pairs at r* instead of the candidates at r^n:
+    after one step the positions differ by far less than a spacing."""
+    from taisph.simulation import Simulation
+
+    def run(steps, **numerics):
+        sim = Simulation(scenes.dam_break(dim=dim, dx=0.146 / (16 if dim == 2 else 6), **numerics))
+        for _ in range(steps):
+            sim.step()
+        order = np.argsort(sim.particles.pid.to_numpy()[:sim.n])
+        return sim, sim.particles.x.to_numpy()[:sim.n][order], sim.particles.p.to_numpy()[:sim.n][order]
+
+    sim_v, x_v, p_v = run(steps, shifting=0.0)
+    sim_d, x_d, p_d = run(steps, shifting=0.0, neighbour_list="direct")
+    assert sim_d.candidates is sim_d.pairs and sim_d.pairs.n_pairs == sim_v.pairs.n_pairs
+    assert np.array_equal(x_v, x_d) and np.array_equal(p_v, p_d)
+    _, x_v, _ = run(1)
+    _, x_d, _ = run(1, neighbour_list="direct")
+    assert 0 < np.abs(x_v - x_d).max() < 1e-3 * sim_v.scene.dx

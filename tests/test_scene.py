@@ -76,6 +76,8 @@ def test_a_run_file_scene_with_a_gap_still_reads_and_says_so():
     (lambda: Numerics(wall_rows="mirror"), "wall_rows"),
     (lambda: Numerics(pressure_guess="last"), "pressure_guess=.last. is not known: choose one of previous"),
     (lambda: Numerics(shifting=-1), "shifting"),
+    (lambda: Numerics(neighbour_list="octree"), "neighbour_list='octree' is not known: choose one of verlet, direct"),
+    (lambda: Numerics(pair_room=0.9), r"pair_room=0.9 must be in \[1, 10\]"),
     (lambda: PressureProbe("bed probe", (0, 0)), "plain identifier"),
     (lambda: FluidBlock((0, float("nan")), (1, 1)), "non-finite"),
 ])

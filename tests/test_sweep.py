@@ -105,8 +105,10 @@ def test_quick_sweep_writes_every_output(tmp_path):
 
 def test_memory_breakdown_counts_every_particle_field(backend):
     """bench.memory_breakdown adds up the fields' own bytes: a 2D Particles holds 7 vectors, 7 float and 3
-    integer scalars, the 2x2 correction matrix and the scratch copies of its 9 persistent properties (the
-    previous pressure only with pressure_guess="extrapolated": 2 more floats)."""
+    integer scalars, the 2x2 correction matrix and the reorder's scratch, one field per kind of its 9 persistent
+    properties (a vector, a float, an integer; the previous pressure only with pressure_guess="extrapolated":
+    one more float). The pair list holds pair_room times the pairs counted at the start; the direct neighbour
+    list has no candidate list."""
     from taisph import scenes
     from taisph.bench import memory_breakdown
     from taisph.simulation import Simulation
@@ -115,9 +117,15 @@ def test_memory_breakdown_counts_every_particle_field(backend):
     sim = Simulation(scenes.hydrostatic(dim=2, dx=0.08, t_end=1.0))
     per = memory_breakdown(sim)
     own = 7 * 2 * fb + 6 * fb + 3 * 4 + 4 * fb
-    scratch = 4 * 2 * fb + 3 * fb + 2 * 4  # x, v, face, x_rest; p, rho_ref, rho_open; kind, pid
+    scratch = 2 * fb + fb + 4  # shared by x, v, face, x_rest; by p, rho_ref, rho_open; by kind, pid
     assert per["particles"] == pytest.approx(own + scratch + 8 / sim.n)   # and the counters n and rows
     extra = Simulation(scenes.hydrostatic(dim=2, dx=0.08, t_end=1.0, pressure_guess="extrapolated"))
-    assert memory_breakdown(extra)["particles"] == pytest.approx(per["particles"] + 2 * fb)
-    assert per["pair_list"] > 4 * 8 and per["candidate_list"] > per["pair_list"]
+    assert memory_breakdown(extra)["particles"] == pytest.approx(per["particles"] + fb)
+    counted = sim.grid.count_pairs(2 * sim.h)  # the particles as they start: nothing has moved yet
+    assert sim.pairs.pair_capacity == math.ceil(1.2 * counted) + 64
+    assert per["pair_list"] == pytest.approx(4 * (math.ceil(1.2 * counted) + 64) / sim.n + 8 + 8 / sim.n)
+    assert per["candidate_list"] > per["pair_list"]
     assert per["total"] == pytest.approx(sum(v for k, v in per.items() if k != "total"))
+    direct = memory_breakdown(Simulation(scenes.hydrostatic(dim=2, dx=0.08, t_end=1.0, neighbour_list="direct")))
+    assert direct["candidate_list"] == 0 and direct["pair_list"] == pytest.approx(per["pair_list"])
+    assert direct["total"] == pytest.approx(per["total"] - per["candidate_list"])
