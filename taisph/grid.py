@@ -220,8 +220,9 @@ class PairList:
             counts = self.count.to_numpy()[:n]
             i = int(np.argmax(counts))  # the most crowded particle: where the overflow is
             raise PairCapacityError(f"the {self.name} list needs {total:,} pairs but {self.pair_capacity:,} were "
-                                    f"preallocated; raise Numerics.max_neighbours to at least {need + 8} (or "
-                                    f"pair_room)",
+                                    f"preallocated; raise Numerics.pair_room (capacity over the pairs counted "
+                                    f"at the start), or set Numerics.max_neighbours, which sizes every list, to "
+                                    f"at least {need + 8} for this one",
                                     step=step, time=time, pairs=total, particle=int(self.pt.pid[i]),
                                     neighbours=int(counts[i]),
                                     position=tuple(round(float(c), 6) for c in self.pt.x[i].to_numpy()))
