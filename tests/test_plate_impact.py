@@ -245,7 +245,9 @@ def test_2d_plate_significant_peaks_lie_in_the_sanity_band(plate_2d):
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="measured: the sensors' peaks repeat every 1.366 s (median) and the uplift's "
                                        "every 1.365 s, 2.4 and 2.5 % short of T = 1.4 s (1 % bound), over seven "
-                                       "waves at dx = 0.04 m")
+                                       "waves at dx = 0.04 m; over 13-14 waves (26 s) -0.6 % at one thread and "
+                                       "-1.0 % at two: the impacts come 8-14 ms earlier each wave all along, "
+                                       "so the bound sits inside the run-to-run scatter there (README)")
 def test_2d_plate_peaks_repeat_at_the_wave_period(plate_2d):
     assert plate_2d["sensor_period"] == pytest.approx(plate_2d["T"], rel=0.01)
     assert plate_2d["uplift_period"] == pytest.approx(plate_2d["T"], rel=0.01)
