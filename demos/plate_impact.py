@@ -48,8 +48,8 @@ def parse(argv=None):
     ap.add_argument("--t-end", type=float, default=None, help="simulated time (s); default 12")
     ap.add_argument("--variants", default="corrected,standard", help="comma-separated ISPH variants")
     ap.add_argument("--symmetry", action="store_true", help="model half the width with a plane of mirror ghosts "
-                    "(57-60 %% of the cost; its impulses hold against the whole width, its peaks are 24-40 %% lower: see the "
-                    "README)")
+                    "(55-73 %% of the cost; over 14 waves at dx = 0.1 m its loads read 11-23 %% above the whole "
+                    "width's: see the README)")
     ap.add_argument("--width", type=float, default=None, help="flume width (m), an even number of dx; default the "
                     "nearest such to 1.5 m (1.44 m at dx = 0.08 m; --quick: 1.0)")
     ap.add_argument("--quick", action="store_true", help="dx = 0.1 m, 1.0 m wide, half width, to 3.6 s, one ramp period: "
