@@ -176,10 +176,11 @@ class ForceSampler:
             # sensors divide by their columns times dx^(dim-1), which the cell ratio would cancel: forces only
             vol = [np.ones(len(m)) if r < len(self.sensors) else cell_volume_ratio(scene, data.x[m])
                    for r, m in enumerate(members)]
-            self.member_volume.from_numpy(np.concatenate(vol).astype(self.F.to_numpy().dtype))
+            real = self.F.to_numpy().dtype   # the backend's float
+            self.member_volume.from_numpy(np.concatenate(vol).astype(real))
             self.side_axis.from_numpy(np.array([s[0] for s in sides], np.int32))
             self.side_sign.from_numpy(np.array([s[1] for s in sides], np.int32))
-            self.side_level.from_numpy(np.array([s[2] for s in sides], self.F.to_numpy().dtype))
+            self.side_level.from_numpy(np.array([s[2] for s in sides], real))
         self.h_inv = 1.0 / h
         self.a_d = alpha(self.dim, h)
         self.mass, self.rho0 = float(mass), float(rho0)

@@ -1,10 +1,12 @@
 """The simulation driver: builds the particles, grid, operators and solvers of a scene and advances them.
 
 One step (Secs. 2.2-2.4 of Zheng et al. 2014):
- 1. bin particles into cells, reorder them by cell, build the candidate pair list within 2h + skin at r^n;
+ 1. bin particles into cells, reorder them by cell, build the candidate pair list within 2h + skin at r^n
+    (Numerics.neighbour_list="direct": the pair list within 2h, which then serves as the candidates too);
  2. rho^n and (corrected variant) L_i^n, viscous acceleration, predictor u*, r* (Eqs. 6-9);
     if a particle moved more than skin/2, re-bin and rebuild the candidates at r*;
- 3. filter the pairs within 2h at r*, rho* (Eq. 12), L_i* (Eq. 17), free surface (Eq. 20);
+ 3. filter the pairs within 2h at r* ("direct": walk them from the cells again), rho* (Eq. 12), L_i* (Eq. 17),
+    free surface (Eq. 20);
  4. PPE assembly and CG solve (Eqs. 11, 19); probes sampled on p^{n+1} at r*;
  5. pressure acceleration, the wall (and optional particle) contact rules, corrector and second-order position
     update (Eqs. 13, 15, 18).
@@ -122,9 +124,11 @@ class Simulation:
         hi[-1] = scene.tank.hi[-1] + num.headroom * scene.tank.size[-1]  # headroom above the open top
         self.grid = CellGrid(pt, lo, hi, self.r_list)
         self.direct = num.neighbour_list == "direct"
+        # the list the operators use at r^n is walked from the cells within this: the candidates' 2h + skin, or
+        # with "direct" the pairs' own 2h (one list serves both)
+        self.r_near = SUPPORT * self.h if self.direct else self.r_list
         cand_cap, pair_cap = self._pair_capacities()
         self.pairs = PairList(pt, pair_cap, self.grid.scan, "pair")
-        # "direct": one list, the pairs within 2h, serves the operators at r^n too (walked from the cells twice)
         self.candidates = self.pairs if self.direct else PairList(pt, cand_cap, self.grid.scan, "candidate")
         self.ops = Operators(pt, h=self.h, mass=data.mass, variant=num.variant, eta_factor=num.eta_factor,
                              cond_max=num.correction_cond_max, nu=scene.material.nu,
@@ -168,13 +172,14 @@ class Simulation:
         num, n = self.scene.numerics, self.n
         if num.max_neighbours is not None:
             return n * num.max_neighbours, n * num.max_neighbours
-        radii = (self.r_list, SUPPORT * self.h)
+        radii = (self.r_near, SUPPORT * self.h)
         if self.scene.mirror:
             dim, dx = self.scene.dim, self.scene.dx
             return tuple(n * (math.ceil(PAIR_MARGIN * neighbours_per_particle(dim, dx, r)) + 4) for r in radii)
         self.grid.bin()
-        cand = 0 if self.direct else self.grid.count_pairs(radii[0])
-        return tuple(math.ceil(num.pair_room * c) + 64 for c in (cand, self.grid.count_pairs(radii[1])))
+        pairs = self.grid.count_pairs(radii[1])
+        cand = pairs if self.direct else self.grid.count_pairs(radii[0])   # "direct" allocates no candidate list
+        return tuple(math.ceil(num.pair_room * c) + 64 for c in (cand, pairs))
 
     # -- one step -------------------------------------------------------------------------------------------
     def next_dt(self) -> float:
@@ -198,10 +203,7 @@ class Simulation:
         if self.mirror is not None:
             mirror.make(k, t)
             self.grid.bin(k, t)
-        if self.direct:
-            self.pairs.build_from_cells(self.grid, SUPPORT * self.h, k, t)
-        else:
-            self.candidates.build_from_cells(self.grid, self.r_list, k, t)
+        self.candidates.build_from_cells(self.grid, self.r_near, k, t)
         ti.sync()
         c1 = _time.perf_counter()
         ops.density(self.candidates, self.particles.rho_n)
