@@ -161,12 +161,17 @@ class Operators:
             self.pt.acc[i] = a
 
     @ti.kernel
-    def wall_contact(self, pairs: ti.template(), dt: float, margin: float, plate_margin: float) -> ti.i32:
-        """No penetration: a fluid particle's centre may not come nearer than `margin` to a wall face
-        (`plate_margin` to a plate's face; a margin <= 0 leaves those walls out). For each wall neighbour j (face
-        offset f_j = depth n_j, see geometry) the part of the approach speed -(u^{n+1} - u_j).n_j that would take
-        particle i from its distance `gap` to the face past the margin within the step,
-        max(0, -u.n - (gap - margin)/dt), is removed through acc (acc = pressure acceleration, u* in v, x = r*).
+    def wall_contact(self, pairs: ti.template(), dt: float, margin: float, plate_margin: float,
+                     plate_top_margin: float) -> ti.i32:
+        """No penetration: a fluid particle's centre may not come nearer than `margin` to a wall face; at a plate
+        (Kind.PLATE) `plate_margin` at its underside (a face whose unit normal points down, n_z < -1/2, its lower
+        corners and edges included) and `plate_top_margin` at its top and sides (a margin <= 0 leaves those faces
+        out). For each wall neighbour j (face offset f_j = depth n_j, see geometry) that particle i is ahead of,
+        (x_i - x_j).n_j > 0, the part of the approach speed -(u^{n+1} - u_j).n_j that would take i from its
+        distance `gap` to the face past the margin within the step, max(0, -u.n - (gap - margin)/dt), is removed
+        through acc (acc = pressure acceleration, u* in v, x = r*). "Ahead" keeps a face to its own side: a plate
+        is thinner than the support, and without it the top face held the water under the plate from falling
+        away, and the underside the green water on it from rising (docs/stability.md item 23).
         Order-free: each of up to `dim` passes removes the largest such excess over all faces, seen with the
         speed the passes before it left, so the result does not depend on the order of the neighbour list (a
         flat wall's particles share one normal and one gap: the first pass clears them all; where faces of two
@@ -184,15 +189,18 @@ class Operators:
                     for k in range(pairs.start[i], pairs.start[i + 1]):
                         j = pairs.j[k]
                         kj = self.pt.kind[j]
-                        m = margin
-                        if kj == Kind.PLATE:
-                            m = plate_margin
-                        if kj != Kind.FLUID and m > 0.0:
-                            f = self.pt.face[j]
-                            depth = f.norm()
-                            if depth > 0.0:
-                                n = f / depth
-                                gap = (xi - self.pt.x[j]).dot(n) - depth
+                        f = self.pt.face[j]
+                        depth = f.norm()
+                        if kj != Kind.FLUID and depth > 0.0:
+                            n = f / depth
+                            m = margin
+                            if kj == Kind.PLATE:
+                                m = plate_top_margin
+                                if n[self.dim - 1] < -0.5:
+                                    m = plate_margin
+                            ahead = (xi - self.pt.x[j]).dot(n)
+                            if m > 0.0 and ahead > 0.0:  # not behind the particle: below a thin plate's top layer
+                                gap = ahead - depth
                                 excess = -(u + du - self.pt.v[j]).dot(n) - ti.max(gap - m, 0.0) / dt
                                 if excess > best:
                                     best = excess

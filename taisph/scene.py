@@ -348,8 +348,10 @@ class Numerics:
     wall_wet: str = "fluid"             # extrapolated walls: unknown beside any fluid ("fluid"); "contact": plate
     #                                     particles only where water touches the plate (dry above an air gap)
     wall_contact: float = 0.4           # no fluid centre nearer than this * dx to a wall face (0: off; operators)
-    plate_contact: float = 0.0          # the same at a plate's faces (Kind.PLATE; 0: off, so the loads the plate
-    #                                     takes all come from pressure: docs/stability.md item 22)
+    plate_contact: float = 0.0          # the same at a plate's underside (Kind.PLATE, face normal down; 0: off, so
+    #                                     the loads the waves slam into it all come from pressure: stability.md 22)
+    plate_top_contact: float = 0.4      # the same at a plate's top and side faces: holds green water on the plate,
+    #                                     which pressure alone let through a plate two layers thick (item 23)
     particle_contact: float = 0.0       # two fluid centres nearer than this * dx stop approaching (0: off;
     #                                     operators.particle_contact, the collision rule of MPS codes)
     position_update: str = "trapezoid"  # "trapezoid" (Eq. 15) or "euler" (r^{n+1} = r^n + dt u^{n+1})
@@ -395,10 +397,12 @@ class Numerics:
         if not (isinstance(self.wall_contact, (int, float)) and 0 <= self.wall_contact < 0.5):
             raise ValueError(f"Numerics.wall_contact={self.wall_contact!r} must be in [0, 0.5) (a fraction of dx; "
                              f"0 turns the no-penetration constraint off, 0.5 would hold water resting on a wall)")
-        if not (isinstance(self.plate_contact, (int, float)) and 0 <= self.plate_contact < 0.5):
-            raise ValueError(f"Numerics.plate_contact={self.plate_contact!r} must be in [0, 0.5) (a fraction of dx; "
-                             f"0 turns the no-penetration constraint off at plates, 0.5 would hold water resting "
-                             f"on one)")
+        for name in ("plate_contact", "plate_top_contact"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and 0 <= value < 0.5):
+                raise ValueError(f"Numerics.{name}={value!r} must be in [0, 0.5) (a fraction of dx; 0 turns the "
+                                 f"no-penetration constraint off at those plate faces, 0.5 would hold water "
+                                 f"resting on one)")
         if not (isinstance(self.particle_contact, (int, float)) and 0 <= self.particle_contact < 1):
             raise ValueError(f"Numerics.particle_contact={self.particle_contact!r} must be in [0, 1) (a fraction of "
                              f"dx; 0 turns the rule off, 1 would act on water at rest)")

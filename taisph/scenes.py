@@ -113,6 +113,11 @@ REFLECTION_SPACING = (0.0, 0.1, 0.25)
 FLUME_NUMERICS = dict(predictor="half", artificial_viscosity=0.02)
 SLOPE_NUMERICS = dict(particle_contact=0.5)  # and on the slope absorber, whose breaking shoreline needs it
 PLATE_NUMERICS = dict(wall_wet="contact")    # a dry plate reads 0, not suction across the air gap
+# and in 2D the contact rule at the plate's underside too, at 0.2 dx: the water under a strip can only run along
+# it, and at dx = 0.025 m it crept into the plate's lowest layer and broke the solve; at 0.04-0.05 m the margin
+# changed the loads by less than their standard errors, while in 3D at dx = 0.1 m it cut the peaks by a third
+# (its 2 cm are half the air gap), so 3D keeps the underside free (docs/stability.md item 23)
+PLATE_STRIP_NUMERICS = dict(plate_contact=0.2)
 
 
 def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.8, dx: float = 0.04,
@@ -260,7 +265,8 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
     strip across the flume, the sensors those on its centre line.
 
     Numerics: the wave flume's (FLUME_NUMERICS: the pressure solved half a step ahead, artificial viscosity
-    0.02) plus PLATE_NUMERICS (wall_wet="contact"). The paper's full-step predictor (predictor="full",
+    0.02) plus PLATE_NUMERICS (wall_wet="contact"), and in 2D PLATE_STRIP_NUMERICS (plate_contact=0.2: the
+    contact rule at the strip's underside; every plate has it at its top and sides). The paper's full-step predictor (predictor="full",
     artificial_viscosity=0.01) brings the wave to the plate 10.7 % low (2D, dx = 0.05 m, plate removed),
     against 4.5 % with the half step.
 
@@ -296,7 +302,7 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
     if not plate_length > 0 or not plate_width > 0:
         raise ValueError(f"the plate {plate_length!r} x {plate_width!r} m must have positive sides")
     if numerics is None:
-        for name, value in PLATE_NUMERICS.items():
+        for name, value in {**PLATE_NUMERICS, **(PLATE_STRIP_NUMERICS if dim == 2 else {})}.items():
             numerics_overrides.setdefault(name, value)
     from .waves import LinearWave, PistonMotion
     g = (material or Fluid()).g

@@ -283,9 +283,9 @@ class Simulation:
         ops.pressure_acceleration(self.pairs)
         held = 0
         num = self.scene.numerics
-        if num.wall_contact > 0 or num.plate_contact > 0:
+        if num.wall_contact > 0 or num.plate_contact > 0 or num.plate_top_contact > 0:
             held = int(ops.wall_contact(self.pairs, dt, num.wall_contact * self.scene.dx,
-                                        num.plate_contact * self.scene.dx))
+                                        num.plate_contact * self.scene.dx, num.plate_top_contact * self.scene.dx))
         mirror.sync("acc")  # the particle contact rule reads its neighbours' accelerations
         pheld = 0
         if self.contact_du is not None:

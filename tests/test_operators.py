@@ -156,8 +156,40 @@ def test_wall_contact_is_order_free_at_a_corner_and_plates_have_their_own_margin
         ops = Operators(pt, h=h, mass=data.mass, variant="corrected", eta_factor=0.1, cond_max=50.0, nu=0.0)
         pt.set_by_pid("v", v[order])
         pt.acc.fill(0.0)
-        held = ops.wall_contact(pairs, dt, margin, 0.0)
+        held = ops.wall_contact(pairs, dt, margin, 0.0, 0.0)
         u = v[order] + dt * pt.get_by_pid("acc")
         fluid = order.index(0)
         assert held == int(kinds != (Kind.PLATE, Kind.PLATE))
         np.testing.assert_allclose(u[fluid], expected, atol=1e-12)
+
+
+@pytest.mark.parametrize("normal, underside", [((0.0, -1.0), True), ((-1.0, -1.0), True), ((-1.0, 0.0), False),
+                                               ((0.0, 1.0), False), ((1.0, 1.0), False)])
+def test_plate_underside_and_top_faces_have_their_own_margins(normal, underside):
+    """Numerics.plate_contact holds water at a plate's underside (face normal down, n_y < -1/2: the lower
+    corner too), plate_top_contact at its top and sides (docs/stability.md item 23). A fluid particle 0.5 dx
+    off one plate face moves into it at 2 m/s; within dt = 0.01 s it would pass the 0.4 dx margin by 1 m/s. Only
+    the margin of that face's class acts: the other class's margin alone leaves it untouched. Behind the plate
+    particle (below a thin plate's top layer, above its underside), moving the same way, away from the plate, it
+    is never held."""
+    dx, dt, margin = 0.1, 0.01, 0.04
+    n = np.array(normal) / np.linalg.norm(normal)
+    x = np.array([0.1 * n, [0.0, 0.0]])     # the fluid 0.5 dx off the face, the plate particle 0.05 m behind it
+    face = np.array([[0.0, 0.0], 0.05 * n])
+    v = np.array([-2.0 * n, [0.0, 0.0]])
+    for bottom, top in ((margin, 0.0), (0.0, margin)):
+        pt, grid, pairs, data, h = particle_set(x, kind=[Kind.FLUID, Kind.PLATE], dx=dx, face=face)
+        ops = Operators(pt, h=h, mass=data.mass, variant="corrected", eta_factor=0.1, cond_max=50.0, nu=0.0)
+        pt.set_by_pid("v", v)
+        pt.acc.fill(0.0)
+        held = ops.wall_contact(pairs, dt, 0.0, bottom, top)
+        u = v[0] + dt * pt.get_by_pid("acc")[0]
+        acts = (bottom > 0) == underside
+        assert held == int(acts)
+        np.testing.assert_allclose(u, -1.0 * n if acts else v[0], atol=1e-12)
+    pt, grid, pairs, data, h = particle_set(-x, kind=[Kind.FLUID, Kind.PLATE], dx=dx, face=face)
+    ops = Operators(pt, h=h, mass=data.mass, variant="corrected", eta_factor=0.1, cond_max=50.0, nu=0.0)
+    pt.set_by_pid("v", v)
+    pt.acc.fill(0.0)
+    assert ops.wall_contact(pairs, dt, 0.0, margin, margin) == 0
+    np.testing.assert_array_equal(pt.get_by_pid("acc")[0], 0.0)

@@ -146,6 +146,16 @@ def test_a_clearance_under_dx_warns_that_the_gap_is_under_resolved():
         scenes.plate_impact(dim=2, dx=0.025)    # 3.75 cm > 2.5 cm: no warning
 
 
+def test_a_strip_holds_water_at_its_underside_and_a_3d_plate_at_its_top_and_sides():
+    """The contact rule's plate margins (docs/stability.md item 23): a 2D strip's underside at 0.2 dx (water
+    crept into it at dx = 0.025 m), a 3D plate's underside free (the margin cut its peaks by a third at
+    dx = 0.1 m); both at their top and sides at 0.4 dx; an override wins."""
+    strip, plate = quiet(dim=2, dx=0.1).numerics, quiet(dim=3, dx=0.1).numerics
+    assert (strip.plate_contact, strip.plate_top_contact) == (0.2, 0.4)
+    assert (plate.plate_contact, plate.plate_top_contact) == (0.0, 0.4)
+    assert quiet(dim=2, dx=0.1, plate_contact=0.0).numerics.plate_contact == 0.0
+
+
 @pytest.mark.parametrize("wall_wet", ["fluid", "contact"])
 def test_a_dry_plate_over_still_water_reads_zero_only_with_contact_walls(wall_wet):
     """At dx = 0.1 m the 3.75 cm gap is under 2h: the water's top layers lie in the plate's kernel. Walls that

@@ -129,7 +129,8 @@ def test_plate_impact_builds_or_refuses(dim, p, symmetry, thickness):
 numeric_fields = st.fixed_dictionaries({}, optional={
     "h_factor": number(0.5, 3.0), "courant": number(0.0, 1.5), "force_factor": number(0.0, 1.5),
     "cg_tol": number(1e-15, 1.0), "cg_max_iter": st.one_of(st.integers(-5, 5000), st.just(2.5)),
-    "free_surface_ratio": number(0.5, 1.2), "shifting": number(-1.0, 10.0), "wall_contact": number(-0.1, 0.6), "plate_contact": number(-0.1, 0.6),
+    "free_surface_ratio": number(0.5, 1.2), "shifting": number(-1.0, 10.0), "wall_contact": number(-0.1, 0.6),
+    "plate_contact": number(-0.1, 0.6), "plate_top_contact": number(-0.1, 0.6),
     "particle_contact": number(-0.1, 1.2), "dt_floor": number(-0.1, 1.2),
     "density_relaxation": number(-1.0, 3.0), "variant": st.sampled_from(["corrected", "standard", "x"]),
     "free_surface": st.sampled_from(["density", "divergence", "geometric", "colour"]),
