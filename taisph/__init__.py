@@ -3,7 +3,7 @@ __version__ = "0.1.0"
 
 from .backend import init  # noqa: E402
 from .errors import (CapacityError, NonFiniteError, PairCapacityError, ParticleEscapeError,  # noqa: E402
-                     PressureSolveError, SimulationError, TimeStepCollapseError)
+                     PressureSolveError, RunawayError, SimulationError, TimeStepCollapseError)
 from .kinds import Kind  # noqa: E402
 from . import scenes  # noqa: E402
 from .scene import (VARIANTS, FluidBlock, Fluid, ForceGauge, Numerics, PressureProbe, Scene, Sensor,  # noqa: E402

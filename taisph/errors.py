@@ -34,6 +34,10 @@ class TimeStepCollapseError(SimulationError):
     """The CFL time step fell under Numerics.dt_floor times its other limits: a particle ran away."""
 
 
+class RunawayError(SimulationError):
+    """A fluid particle ran faster than Numerics.speed_limit allows: a runaway long before it turns NaN."""
+
+
 class PressureSolveError(SimulationError):
     """The pressure Poisson solve did not reach its tolerance within the iteration cap."""
 

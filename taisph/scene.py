@@ -327,6 +327,8 @@ class Numerics:
     dt_max: float | None = None         # s, optional hard cap on the time step
     dt_floor: float = 0.01              # a CFL step under this fraction of the other limits (force, viscous,
     #                                     dt_max) stops the run with TimeStepCollapseError (0: off)
+    speed_limit: float = 10.0           # a fluid particle faster than this many sqrt(g D), D the water's initial
+    #                                     height, stops the run with RunawayError (0: off)
     cg_tol: float = 1e-6                # relative residual ||b - A p|| / ||b|| of the pressure solve
     cg_max_iter: int = 2000             # iteration cap; a solve that reaches it raises PressureSolveError
     cg_preconditioner: str = "jacobi"   # "jacobi" (A's diagonal) or "multilevel" (taisph.multilevel: additive
@@ -413,6 +415,11 @@ class Numerics:
         if not (isinstance(self.dt_floor, (int, float)) and 0 <= self.dt_floor < 1):
             raise ValueError(f"Numerics.dt_floor={self.dt_floor!r} must be in [0, 1) (a fraction of the time step's "
                              f"force, viscous and dt_max limits; 0 turns the guard off)")
+        if not (isinstance(self.speed_limit, (int, float)) and math.isfinite(self.speed_limit)
+                and self.speed_limit >= 0):
+            raise ValueError(f"Numerics.speed_limit={self.speed_limit!r} must be a finite number >= 0 (multiples of "
+                             f"sqrt(g D), D the water's initial height, where a wave's or a dam-break surge's "
+                             f"speed is 0.5-1.5; 0 turns the guard off)")
         if not (isinstance(self.pair_room, (int, float)) and 1 <= self.pair_room <= 10):
             raise ValueError(f"Numerics.pair_room={self.pair_room!r} must be in [1, 10] (pair capacity over the "
                              f"pairs counted at the start; 1.2 leaves room for the few per cent that disorder adds)")

@@ -21,7 +21,7 @@ import numpy as np
 import taichi as ti
 
 from .backend import ensure_init
-from .errors import NonFiniteError, PressureSolveError, SimulationError, TimeStepCollapseError
+from .errors import NonFiniteError, PressureSolveError, RunawayError, SimulationError, TimeStepCollapseError
 from .geometry import build_particles, neighbours_per_particle
 from .grid import CellGrid, PairList
 from .integrator import Integrator, time_step
@@ -160,6 +160,10 @@ class Simulation:
         self.step_count = 0
         self.resumed_snapshot_every: float | None = None  # the interval of the run file resumed from
         self._u_max = 0.0
+        # Numerics.speed_limit in m/s: multiples of sqrt(g D), D the water's initial height (+ dx)
+        fluid_z = data.x[data.kind == Kind.FLUID, -1]
+        self.speed_cap = (num.speed_limit * math.sqrt(scene.material.g * (np.ptp(fluid_z) + dx))
+                          if num.speed_limit > 0 and fluid_z.size else math.inf)
         self._dt_last = 0.0  # the last step's dt: 0 until a step has been solved (no p^{n-1} to extrapolate from)
         self.samples = {"probes": np.zeros(0), "wet": np.zeros(0), "gauges": np.zeros(0), "forces": np.zeros(0)}
         self.last_stats: dict = {}
@@ -330,10 +334,17 @@ class Simulation:
         return float(self.integ.place_moving_walls(s, u))
 
     def _check_dt(self, dt: float, step: int, time: float):
-        """Stop a run whose CFL step has collapsed (Numerics.dt_floor): a particle that runs away shortens dt
-        towards zero over thousands of steps before it turns NaN (the a/dx = 80 dam break: dt under 1e-5 s
-        6,000 steps before a NonFiniteError, docs/stability.md)."""
+        """Stop a run with a runaway particle: one faster than Numerics.speed_limit (RunawayError), or one that
+        has collapsed the CFL step under Numerics.dt_floor of its other limits (TimeStepCollapseError). A
+        particle that runs away shortens dt towards zero over thousands of steps before it turns NaN (the
+        a/dx = 80 dam break: dt under 1e-5 s 6,000 steps before a NonFiniteError, docs/stability.md), and the
+        floor alone let a 2D plate run go on at 73-94 m/s for 2 s (item 23)."""
         num = self.scene.numerics
+        if self._u_max > self.speed_cap:
+            self._raise_runaway(RunawayError, f"a fluid particle ran faster than Numerics.speed_limit = "
+                                f"{num.speed_limit:g} sqrt(g D) = {self.speed_cap:.3g} m/s (D the water's initial "
+                                f"height; raise the limit, or set it to 0, only if such speeds are physical)",
+                                step, time)
         if num.dt_floor <= 0 or self._u_max <= 0:
             return
         other = time_step(h=self.h, courant=num.courant, u_max=0.0, g=self.scene.material.g,
@@ -341,16 +352,19 @@ class Simulation:
                           force_factor=num.force_factor)
         if dt >= num.dt_floor * other:
             return
+        self._raise_runaway(TimeStepCollapseError, f"the time step collapsed to dt = {dt:.3g} s, under dt_floor = "
+                            f"{num.dt_floor:g} of its force/viscous limit {other:.3g} s: the CFL limit follows a "
+                            f"particle at {self._u_max:.3g} m/s (a runaway; lower Numerics.dt_floor, or set it "
+                            f"to 0, only if such speeds are physical)", step, time)
+
+    def _raise_runaway(self, error, message: str, step: int, time: float):
+        """Raise `error` naming the fastest fluid particle."""
         pt = self.particles
         speed = np.linalg.norm(pt.get("v"), axis=1)
         speed[pt.get("kind") != Kind.FLUID] = -1.0
         i = int(np.argmax(speed))
-        raise TimeStepCollapseError(
-            f"the time step collapsed to dt = {dt:.3g} s, under dt_floor = {num.dt_floor:g} of its force/viscous "
-            f"limit {other:.3g} s: the CFL limit follows a particle at {speed[i]:.3g} m/s (a runaway; lower "
-            f"Numerics.dt_floor, or set it to 0, only if such speeds are physical)", step=step, time=time,
-            particle=int(pt.pid[i]), position=tuple(round(float(c), 6) for c in pt.x[i].to_numpy()),
-            speed=f"{speed[i]:.3g} m/s")
+        raise error(message, step=step, time=time, particle=int(pt.pid[i]),
+                    position=tuple(round(float(c), 6) for c in pt.x[i].to_numpy()), speed=f"{speed[i]:.3g} m/s")
 
     def _check_finite(self, step, time, phase):
         bad = int(self.integ.bad_in[None]) or int(self.integ.bad[None])

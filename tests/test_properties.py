@@ -132,6 +132,7 @@ numeric_fields = st.fixed_dictionaries({}, optional={
     "free_surface_ratio": number(0.5, 1.2), "shifting": number(-1.0, 10.0), "wall_contact": number(-0.1, 0.6),
     "plate_contact": number(-0.1, 0.6), "plate_top_contact": number(-0.1, 0.6),
     "particle_contact": number(-0.1, 1.2), "dt_floor": number(-0.1, 1.2),
+    "speed_limit": number(-1.0, 30.0),
     "density_relaxation": number(-1.0, 3.0), "variant": st.sampled_from(["corrected", "standard", "x"]),
     "free_surface": st.sampled_from(["density", "divergence", "geometric", "colour"]),
     "isolated_water": st.sampled_from(["error", "anchor", "ignore"]), "headroom": number(0.0, 5.0),

@@ -9,7 +9,7 @@ import pytest
 import taisph
 from taisph import FluidBlock, Numerics, Scene, SolidBox, Tank, pressure
 from taisph.errors import (NonFiniteError, PairCapacityError, ParticleEscapeError, PressureSolveError,
-                           TimeStepCollapseError)
+                           RunawayError, TimeStepCollapseError)
 from taisph.kinds import Kind
 from taisph.simulation import Simulation
 from util import cli, small_tank
@@ -87,6 +87,23 @@ def test_a_collapsing_time_step_stops_the_run_and_names_the_fastest_particle(tmp
     plain = Simulation(taisph.scenes.dam_break(dim=2, dx=a / 10, t_end=0.3))
     plain.run(t_end=e.value.time + 0.02)
     assert plain.t > e.value.time
+
+
+def test_a_particle_faster_than_the_speed_limit_stops_the_run_and_is_named(tmp_path):
+    """Numerics.speed_limit: a fluid particle faster than that many sqrt(g D) (D the water's initial height)
+    stops the run with RunawayError naming it. At 0.8 sqrt(g 2a) = 1.35 m/s the dam break's own front trips it
+    (the surge runs at up to sqrt(2) sqrt(g 2a)); the default 10 would need 17 m/s."""
+    a = 0.146
+    sim = Simulation(taisph.scenes.dam_break(dim=2, dx=a / 10, t_end=0.3, speed_limit=0.8))
+    assert sim.speed_cap == pytest.approx(0.8 * np.sqrt(9.81 * 2 * a), rel=1e-9)   # the column 2a high
+    with pytest.raises(RunawayError, match="speed_limit") as e:
+        sim.run(out=tmp_path / "fast.h5")
+    run = taisph.read_run(tmp_path / "fast.h5")
+    assert run.attrs["status"] == "error" and "RunawayError" in run.attrs["error"]
+    speed = np.linalg.norm(run.final["v"], axis=1)
+    speed[run.final["kind"] != Kind.FLUID] = -1.0
+    assert e.value.where["particle"] == int(np.argmax(speed)) and speed.max() > sim.speed_cap
+    assert run.steps["max_speed"][:-1].max() <= sim.speed_cap < run.steps["max_speed"][-1]
 
 
 def _fault_at(sim, step, fault):
