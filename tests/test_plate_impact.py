@@ -253,11 +253,11 @@ def test_2d_plate_significant_peaks_lie_in_the_sanity_band(plate_2d):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured: the sensors' peaks repeat every 1.366 s (median) and the uplift's "
-                                       "every 1.365 s, 2.4 and 2.5 % short of T = 1.4 s (1 % bound), over seven "
-                                       "waves at dx = 0.04 m; over 13-14 waves (26 s) -0.6 % at one thread and "
-                                       "-1.0 % at two: the impacts come 8-14 ms earlier each wave all along, "
-                                       "so the bound sits inside the run-to-run scatter there (README)")
+@pytest.mark.xfail(strict=True, reason="measured: the sensors' peaks repeat every 1.414 s (median) and the uplift's "
+                                       "every 1.405 s, +1.0 and +0.4 % of T = 1.4 s (1 % bound), over seven waves "
+                                       "at dx = 0.04 m, two threads, with the plate contact of docs/stability.md "
+                                       "item 23 (before it -2.4 and -2.5 %); over 14 waves (26 s, one thread) "
+                                       "-0.4 %: the bound sits inside the run-to-run scatter (README)")
 def test_2d_plate_peaks_repeat_at_the_wave_period(plate_2d):
     assert plate_2d["sensor_period"] == pytest.approx(plate_2d["T"], rel=0.01)
     assert plate_2d["uplift_period"] == pytest.approx(plate_2d["T"], rel=0.01)
@@ -265,9 +265,10 @@ def test_2d_plate_peaks_repeat_at_the_wave_period(plate_2d):
 
 @pytest.mark.slow
 def test_2d_plate_onset_lags_follow_the_phase_speed(plate_2d):
-    """Measured: rows 1-4 lag row 0 by 55, 93, 131, 197 ms against x/c = 73, 146, 219, 292 ms (25-40 % early:
-    the plate accelerates the water under it). With the wall contact rule at the plate's faces (before
-    2026-12-15) they lagged by 5, 115, 109, 137 ms."""
+    """Measured: rows 1-4 lag row 0 by 38, 87, 126, 197 ms against x/c = 73, 146, 219, 292 ms (33-48 % early:
+    the plate accelerates the water under it; 55, 93, 131, 197 ms with the underside free, before
+    docs/stability.md item 23). With item 22's contact rule at the plate's faces they lagged by 5, 115, 109,
+    137 ms."""
     for row, v in plate_2d["row_lags"].items():
         if row > 0:
             assert v["lag"] == pytest.approx(v["expected"], rel=0.5), (row, v)
@@ -301,7 +302,9 @@ def quasi_static_impulse(sc):
 def test_3d_plate_peaks_repeat_at_T_lie_in_the_band_and_twins_agree(plate_3d):
     """Measured (three runs: one thread, one thread at cg_tol 1e-7, two threads): sensor period 1.393-1.399 s,
     significant peaks 322-1,573 Pa, twin sensors about the centre line a median 3-9 % of the mean peak apart,
-    uplift impulse 18-23 N s a wave against the quasi-static 37 N s. The onset lags are not tested here: at
+    uplift impulse 18-23 N s a wave against the quasi-static 37 N s. With the plate contact of
+    docs/stability.md item 23 (two threads): 1.396 s, 300.1-1,444 Pa (the lowest sensor 0.04 % inside the
+    band), twins a median 14 % apart, 15.7 N s. The onset lags are not tested here: at
     this dx they fall on either side of x/c +- 50 % from run to run (49-86 % early at one thread, 30-47 % at
     two; README, Accuracy)."""
     from taisph.scenes import mirror_sensor
