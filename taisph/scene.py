@@ -318,6 +318,19 @@ def _whole(v) -> bool:
     return isinstance(v, (int, float)) and math.isfinite(v) and int(v) == v
 
 
+def _as_run(numerics: dict) -> dict:
+    """A file's numerics with the fields added after it was written set to what its run did without them, so
+    that reading it back, or resuming it, keeps its physics: before 2026-12-15 a plate took the tank walls'
+    contact margin (docs/stability.md item 22), before item 23 one margin held every plate face, and no run
+    had a speed limit."""
+    numerics = dict(numerics)
+    if "plate_contact" not in numerics:
+        numerics["plate_contact"] = numerics.get("wall_contact", Numerics.wall_contact)
+    numerics.setdefault("plate_top_contact", numerics["plate_contact"])
+    numerics.setdefault("speed_limit", 0.0)
+    return numerics
+
+
 @dataclass(frozen=True)
 class Numerics:
     variant: str = "corrected"          # one of VARIANTS
@@ -327,8 +340,9 @@ class Numerics:
     dt_max: float | None = None         # s, optional hard cap on the time step
     dt_floor: float = 0.01              # a CFL step under this fraction of the other limits (force, viscous,
     #                                     dt_max) stops the run with TimeStepCollapseError (0: off)
-    speed_limit: float = 10.0           # a fluid particle faster than this many sqrt(g D), D the water's initial
-    #                                     height, stops the run with RunawayError (0: off)
+    speed_limit: float = 10.0           # a fluid particle faster than this many sqrt(g D), D the fluid's initial
+    #                                     vertical extent + dx, stops the run with RunawayError (0: off; checked
+    #                                     before each step whose dt the CFL rule chooses, as in run())
     cg_tol: float = 1e-6                # relative residual ||b - A p|| / ||b|| of the pressure solve
     cg_max_iter: int = 2000             # iteration cap; a solve that reaches it raises PressureSolveError
     cg_preconditioner: str = "jacobi"   # "jacobi" (A's diagonal) or "multilevel" (taisph.multilevel: additive
@@ -351,9 +365,11 @@ class Numerics:
     #                                     particles only where water touches the plate (dry above an air gap)
     wall_contact: float = 0.4           # no fluid centre nearer than this * dx to a wall face (0: off; operators)
     plate_contact: float = 0.0          # the same at a plate's underside (Kind.PLATE, face normal down; 0: off, so
-    #                                     the loads the waves slam into it all come from pressure: stability.md 22)
-    plate_top_contact: float = 0.4      # the same at a plate's top and side faces: holds green water on the plate,
-    #                                     which pressure alone let through a plate two layers thick (item 23)
+    #                                     the loads the waves slam into it all come from pressure, stability.md
+    #                                     22; a 2D strip takes 0.2, scenes.PLATE_STRIP_NUMERICS, item 23)
+    plate_top_contact: float = 0.4      # the same at a plate's top and side faces (every SolidBox's): holds green
+    #                                     water on the plate, which pressure alone let through a plate two layers
+    #                                     thick (item 23); a 2-layer plate's lower edges count as underside
     particle_contact: float = 0.0       # two fluid centres nearer than this * dx stop approaching (0: off;
     #                                     operators.particle_contact, the collision rule of MPS codes)
     position_update: str = "trapezoid"  # "trapezoid" (Eq. 15) or "euler" (r^{n+1} = r^n + dt u^{n+1})
@@ -712,6 +728,8 @@ class Scene:
             d["slope"] = Slope(**d["slope"])
         for key, part in (("material", Fluid), ("numerics", Numerics)):
             given = dict(d.get(key, {}))
+            if key == "numerics" and given:
+                given = _as_run(given)
             extra = set(given) - {f.name for f in fields(part)}
             if extra:
                 raise ValueError(f"scene {key} has unknown fields {sorted(extra)}: written by another taisph "

@@ -342,8 +342,9 @@ class Simulation:
         num = self.scene.numerics
         if self._u_max > self.speed_cap:
             self._raise_runaway(RunawayError, f"a fluid particle ran faster than Numerics.speed_limit = "
-                                f"{num.speed_limit:g} sqrt(g D) = {self.speed_cap:.3g} m/s (D the water's initial "
-                                f"height; raise the limit, or set it to 0, only if such speeds are physical)",
+                                f"{num.speed_limit:g} sqrt(g D) = {self.speed_cap:.3g} m/s (D the fluid's initial "
+                                f"vertical extent + dx; raise the limit, or set it to 0, only if such speeds "
+                                f"are physical)",
                                 step, time)
         if num.dt_floor <= 0 or self._u_max <= 0:
             return

@@ -163,20 +163,23 @@ def test_wall_contact_is_order_free_at_a_corner_and_plates_have_their_own_margin
         np.testing.assert_allclose(u[fluid], expected, atol=1e-12)
 
 
-@pytest.mark.parametrize("normal, underside", [((0.0, -1.0), True), ((-1.0, -1.0), True), ((-1.0, 0.0), False),
-                                               ((0.0, 1.0), False), ((1.0, 1.0), False)])
+@pytest.mark.parametrize("normal, underside", [
+    ((0.0, -1.0), True), ((-1.0, -1.0), True), ((-1.0, 0.0), False), ((-1.0, -0.2), False), ((0.0, 1.0), False),
+    ((1.0, 1.0), False), ((0.0, 0.0, -1.0), True), ((-1.0, 0.0, -0.66), True), ((0.0, -1.0, 0.0), False),
+    ((0.0, 0.0, 1.0), False)])
 def test_plate_underside_and_top_faces_have_their_own_margins(normal, underside):
-    """Numerics.plate_contact holds water at a plate's underside (face normal down, n_y < -1/2: the lower
-    corner too), plate_top_contact at its top and sides (docs/stability.md item 23). A fluid particle 0.5 dx
-    off one plate face moves into it at 2 m/s; within dt = 0.01 s it would pass the 0.4 dx margin by 1 m/s. Only
-    the margin of that face's class acts: the other class's margin alone leaves it untouched. Behind the plate
-    particle (below a thin plate's top layer, above its underside), moving the same way, away from the plate, it
-    is never held."""
+    """Numerics.plate_contact holds water at a plate's underside (a face normal with a downward component,
+    n < -1/4 along the last axis: a lower edge too, n = -0.55 in 3D), plate_top_contact at its top and sides
+    (docs/stability.md item 23), in 2D and 3D. A fluid particle 0.5 dx off one plate face moves into it at
+    2 m/s; within dt = 0.01 s it would pass the 0.4 dx margin by 1 m/s. Only the margin of that face's class
+    acts: the other class's margin alone leaves it untouched. Behind the plate particle (below a thin plate's
+    top layer, above its underside), moving the same way, away from the plate, it is never held."""
     dx, dt, margin = 0.1, 0.01, 0.04
     n = np.array(normal) / np.linalg.norm(normal)
-    x = np.array([0.1 * n, [0.0, 0.0]])     # the fluid 0.5 dx off the face, the plate particle 0.05 m behind it
-    face = np.array([[0.0, 0.0], 0.05 * n])
-    v = np.array([-2.0 * n, [0.0, 0.0]])
+    zero = np.zeros(len(n))
+    x = np.array([0.1 * n, zero])     # the fluid 0.5 dx off the face, the plate particle 0.05 m behind it
+    face = np.array([zero, 0.05 * n])
+    v = np.array([-2.0 * n, zero])
     for bottom, top in ((margin, 0.0), (0.0, margin)):
         pt, grid, pairs, data, h = particle_set(x, kind=[Kind.FLUID, Kind.PLATE], dx=dx, face=face)
         ops = Operators(pt, h=h, mass=data.mass, variant="corrected", eta_factor=0.1, cond_max=50.0, nu=0.0)

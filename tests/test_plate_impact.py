@@ -229,8 +229,9 @@ def test_quick_demo_writes_every_output(tmp_path):
 # -- the physical checks of issue 5 on the 2D strip (slow: about three minutes) --------------------------------
 # No measured series of this case is public; the bounds are the reference notes' (tests/data/README.md):
 # peaks in 0.3-10 kPa, repeating at T within 1 %, onsets lagging row to row by about x / c. The strip is run at
-# dx = 0.04 m to 16 s (seven waves): the coarsest strip whose uplift impulse has settled (within 5 % of
-# dx = 0.025 m's, README, Accuracy), at a cost the slow suite can carry.
+# dx = 0.04 m to 16 s (seven waves), at a cost the slow suite can carry. Its uplift impulse had settled within 5 %
+# of dx = 0.025 m's before docs/stability.md item 23; over 26 s with the plate contact since then it reads
+# 49.8 ± 3.3 N s/m against 60.1 ± 3.4 at 0.025 m and 48.3 ± 3.2 at 0.05 m (README, Accuracy): not settled.
 
 @pytest.fixture(scope="module")
 def plate_2d(tmp_path_factory):

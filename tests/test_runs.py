@@ -104,6 +104,9 @@ def test_a_particle_faster_than_the_speed_limit_stops_the_run_and_is_named(tmp_p
     speed[run.final["kind"] != Kind.FLUID] = -1.0
     assert e.value.where["particle"] == int(np.argmax(speed)) and speed.max() > sim.speed_cap
     assert run.steps["max_speed"][:-1].max() <= sim.speed_cap < run.steps["max_speed"][-1]
+    default = Simulation(taisph.scenes.dam_break(dim=2, dx=a / 10, t_end=0.3)).speed_cap
+    assert default == pytest.approx(10.0 * np.sqrt(9.81 * 2 * a), rel=1e-9)
+    assert Simulation(taisph.scenes.dam_break(dim=2, dx=a / 10, t_end=0.3, speed_limit=0.0)).speed_cap == np.inf
 
 
 def _fault_at(sim, step, fault):
