@@ -226,7 +226,7 @@ def test_quick_demo_writes_every_output(tmp_path):
     assert len(pics) == 12, pics   # 3 times x 2 fields x 2 views
 
 
-# -- the physical checks of issue 5 on the 2D strip (slow: about three minutes) --------------------------------
+# -- the physical checks of issue 5 on the 2D strip (slow: about three minutes, and ten for the period) ---------
 # No measured series of this case is public; the bounds are the reference notes' (tests/data/README.md):
 # peaks in 0.3-10 kPa, repeating at T within 1 %, onsets lagging row to row by about x / c. The strip is run at
 # dx = 0.04 m to 16 s (seven waves), at a cost the slow suite can carry. Its uplift impulse had settled within 5 %
@@ -253,15 +253,26 @@ def test_2d_plate_significant_peaks_lie_in_the_sanity_band(plate_2d):
         assert 0.5 < e["sensor"]["significant"] / e["probe"]["significant"] < 2.0
 
 
+@pytest.fixture(scope="module")
+def plate_2d_long(tmp_path_factory):
+    import taisph
+    from taisph.impact import plate_summary
+    sc = quiet(dim=2, dx=0.04, t_end=26.0)
+    path = tmp_path_factory.mktemp("plate_long") / "plate.h5"
+    taisph.Simulation(sc).run(out=path)
+    return plate_summary(taisph.read_run(path))
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured: the sensors' peaks repeat every 1.414 s (median) and the uplift's "
-                                       "every 1.405 s, +1.0 and +0.4 % of T = 1.4 s (1 % bound), over seven waves "
-                                       "at dx = 0.04 m, two threads, with the plate contact of docs/stability.md "
-                                       "item 23 (before it -2.4 and -2.5 %); over 14 waves (26 s, one thread) "
-                                       "-0.4 %: the bound sits inside the run-to-run scatter (README)")
-def test_2d_plate_peaks_repeat_at_the_wave_period(plate_2d):
-    assert plate_2d["sensor_period"] == pytest.approx(plate_2d["T"], rel=0.01)
-    assert plate_2d["uplift_period"] == pytest.approx(plate_2d["T"], rel=0.01)
+def test_2d_plate_peaks_repeat_at_the_wave_period(plate_2d_long):
+    """Over 14 waves (26 s; about ten minutes at two threads), where the seven of the 16 s run, the first ones
+    still in the paddle's ramp, read the sensors' period +1.0 % and the uplift's +0.4 % (two threads).
+    Measured with the plate contact of docs/stability.md item 23: sensors 1.396 s and uplift 1.392 s (-0.3 and
+    -0.5 %) at two threads, 1.395 and 1.391 s (-0.4 and -0.6 %) at one. Before item 23 the 26 s strip read
+    -0.6 % at one thread and -1.0 % at two, and the 16 s one -2.4 and -2.5 %."""
+    assert plate_2d_long["windows"] >= 12
+    assert plate_2d_long["sensor_period"] == pytest.approx(plate_2d_long["T"], rel=0.01)
+    assert plate_2d_long["uplift_period"] == pytest.approx(plate_2d_long["T"], rel=0.01)
 
 
 @pytest.mark.slow
