@@ -233,14 +233,18 @@ def test_quick_demo_writes_every_output(tmp_path):
 # of dx = 0.025 m's before docs/stability.md item 23; over 26 s with the plate contact since then it reads
 # 49.8 ± 3.3 N s/m against 60.1 ± 3.4 at 0.025 m and 48.3 ± 3.2 at 0.05 m (README, Accuracy): not settled.
 
-@pytest.fixture(scope="module")
-def plate_2d(tmp_path_factory):
+def strip_summary(tmp_path_factory, t_end):
+    """The plate_summary of the 2D strip at dx = 0.04 m run to `t_end` with the scene's defaults."""
     import taisph
     from taisph.impact import plate_summary
-    sc = quiet(dim=2, dx=0.04, t_end=16.0)
     path = tmp_path_factory.mktemp("plate") / "plate.h5"
-    taisph.Simulation(sc).run(out=path)
+    taisph.Simulation(quiet(dim=2, dx=0.04, t_end=t_end)).run(out=path)
     return plate_summary(taisph.read_run(path))
+
+
+@pytest.fixture(scope="module")
+def plate_2d(tmp_path_factory):
+    return strip_summary(tmp_path_factory, 16.0)
 
 
 @pytest.mark.slow
@@ -255,12 +259,7 @@ def test_2d_plate_significant_peaks_lie_in_the_sanity_band(plate_2d):
 
 @pytest.fixture(scope="module")
 def plate_2d_long(tmp_path_factory):
-    import taisph
-    from taisph.impact import plate_summary
-    sc = quiet(dim=2, dx=0.04, t_end=26.0)
-    path = tmp_path_factory.mktemp("plate_long") / "plate.h5"
-    taisph.Simulation(sc).run(out=path)
-    return plate_summary(taisph.read_run(path))
+    return strip_summary(tmp_path_factory, 26.0)
 
 
 @pytest.mark.slow
