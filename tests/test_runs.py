@@ -68,6 +68,19 @@ def test_nan_velocity_stops_with_the_particle_named(tmp_path):
     assert taisph.read_run(tmp_path / "nan.h5").attrs["status"] == "error"
 
 
+def _runaway(tmp_path, error, match, **numerics):
+    """A 2D dam break (a/dx = 10) with `numerics` that stops with `error`: the raised error, its run file and
+    the final fluid speeds (-1 elsewhere), after checking that the file is marked and the error names the
+    fastest fluid particle."""
+    sim = Simulation(taisph.scenes.dam_break(dim=2, dx=0.146 / 10, t_end=0.3, **numerics))
+    with pytest.raises(error, match=match) as e:
+        sim.run(out=tmp_path / "fast.h5")
+    run = taisph.read_run(tmp_path / "fast.h5")
+    assert run.attrs["status"] == "error" and error.__name__ in run.attrs["error"]
+    speed = np.linalg.norm(run.final["v"], axis=1)
+    speed[run.final["kind"] != Kind.FLUID] = -1.0
+    assert e.value.where["particle"] == int(np.argmax(speed))
+    return sim, e.value, run, speed
 
 
 def test_a_collapsing_time_step_stops_the_run_and_names_the_fastest_particle(tmp_path):
@@ -75,34 +88,22 @@ def test_a_collapsing_time_step_stops_the_run_and_names_the_fastest_particle(tmp
     TimeStepCollapseError naming the fastest fluid particle, and the run file is marked. The floor is raised to
     0.9 here so that the dam break's own front (faster than about 1.3 m/s at dx = a/10) trips it; the default
     0.01 would need about 115 m/s, and the same run with it goes on past that time."""
-    a = 0.146
-    sim = Simulation(taisph.scenes.dam_break(dim=2, dx=a / 10, t_end=0.3, dt_floor=0.9))
-    with pytest.raises(TimeStepCollapseError, match="time step collapsed") as e:
-        sim.run(out=tmp_path / "fast.h5")
-    run = taisph.read_run(tmp_path / "fast.h5")
-    assert run.attrs["status"] == "error" and "TimeStepCollapseError" in run.attrs["error"]
-    speed = np.linalg.norm(run.final["v"], axis=1)
-    speed[run.final["kind"] != Kind.FLUID] = -1.0
-    assert e.value.where["particle"] == int(np.argmax(speed)) and speed.max() > 1.0
-    plain = Simulation(taisph.scenes.dam_break(dim=2, dx=a / 10, t_end=0.3))
-    plain.run(t_end=e.value.time + 0.02)
-    assert plain.t > e.value.time
+    sim, e, run, speed = _runaway(tmp_path, TimeStepCollapseError, "time step collapsed", dt_floor=0.9)
+    assert speed.max() > 1.0
+    plain = Simulation(taisph.scenes.dam_break(dim=2, dx=0.146 / 10, t_end=0.3))
+    plain.run(t_end=e.time + 0.02)
+    assert plain.t > e.time
 
 
 def test_a_particle_faster_than_the_speed_limit_stops_the_run_and_is_named(tmp_path):
-    """Numerics.speed_limit: a fluid particle faster than that many sqrt(g D) (D the water's initial height)
-    stops the run with RunawayError naming it. At 0.8 sqrt(g 2a) = 1.35 m/s the dam break's own front trips it
-    (the surge runs at up to sqrt(2) sqrt(g 2a)); the default 10 would need 17 m/s."""
+    """Numerics.speed_limit: a fluid particle faster than that many sqrt(g D) (D the fluid's initial vertical
+    extent + dx: the column's 2a) stops the run with RunawayError naming it. At 0.8 sqrt(g 2a) = 1.35 m/s the
+    dam break's own front trips it (the surge runs at up to sqrt(2) sqrt(g 2a)); the default 10 would need
+    17 m/s, and 0 turns the guard off."""
     a = 0.146
-    sim = Simulation(taisph.scenes.dam_break(dim=2, dx=a / 10, t_end=0.3, speed_limit=0.8))
-    assert sim.speed_cap == pytest.approx(0.8 * np.sqrt(9.81 * 2 * a), rel=1e-9)   # the column 2a high
-    with pytest.raises(RunawayError, match="speed_limit") as e:
-        sim.run(out=tmp_path / "fast.h5")
-    run = taisph.read_run(tmp_path / "fast.h5")
-    assert run.attrs["status"] == "error" and "RunawayError" in run.attrs["error"]
-    speed = np.linalg.norm(run.final["v"], axis=1)
-    speed[run.final["kind"] != Kind.FLUID] = -1.0
-    assert e.value.where["particle"] == int(np.argmax(speed)) and speed.max() > sim.speed_cap
+    sim, e, run, speed = _runaway(tmp_path, RunawayError, "speed_limit", speed_limit=0.8)
+    assert sim.speed_cap == pytest.approx(0.8 * np.sqrt(9.81 * 2 * a), rel=1e-9)
+    assert speed.max() > sim.speed_cap
     assert run.steps["max_speed"][:-1].max() <= sim.speed_cap < run.steps["max_speed"][-1]
     default = Simulation(taisph.scenes.dam_break(dim=2, dx=a / 10, t_end=0.3)).speed_cap
     assert default == pytest.approx(10.0 * np.sqrt(9.81 * 2 * a), rel=1e-9)
