@@ -190,9 +190,11 @@ class Operators:
                     for k in range(pairs.start[i], pairs.start[i + 1]):
                         j = pairs.j[k]
                         kj = self.pt.kind[j]
-                        f = self.pt.face[j]
+                        f = ti.Vector.zero(float, self.dim)
+                        if kj != Kind.FLUID:  # a fluid neighbour has no face: skip its read and norm
+                            f = self.pt.face[j]
                         depth = f.norm()
-                        if kj != Kind.FLUID and depth > 0.0:
+                        if depth > 0.0:
                             n = f / depth
                             m = margin
                             if kj == Kind.PLATE:
