@@ -14,6 +14,10 @@ about like its square root (docs/performance.md has the counts).
 
 The coarse diagonals diag(P_l^T A P_l)_B = sum_{i in B} (A_ii + sum_{j in B, j != i} A_ij) are computed once per
 step after the PPE is assembled, from the same pair coefficients every CG iteration uses.
+
+With a plane of symmetry (Scene.mirror) a mirror ghost's pressure is its source's unknown, so a pair i-ghost(j)
+is a coupling of i to j: the coarse diagonals count it in j's block (i's own ghost included, as it is part of
+A_ii), and the restriction sums the scene's rows only. M^-1 stays symmetric positive definite on the half.
 """
 import numpy as np
 import taichi as ti
@@ -24,6 +28,7 @@ class MultilevelPreconditioner:
     def __init__(self, solver, grid):
         self.ppe, self.grid, self.pt = solver, grid, solver.pt
         self.dim = grid.dim
+        self.mirror = solver.mirror
         nc = np.asarray(grid.ncell, int)
         dims = []
         while not dims or max(dims[-1]) > 2:
@@ -70,6 +75,8 @@ class MultilevelPreconditioner:
                 for k in range(pairs.start[i], pairs.start[i + 1]):
                     j = pairs.j[k]
                     if self.pt.unknown[j]:
+                        if ti.static(self.mirror):
+                            j = self.pt.image[j]  # a mirror ghost couples i to its source's unknown
                         cj = self.coord[j]
                         for lvl in ti.static(range(self.levels)):
                             if ((c >> lvl) == (cj >> lvl)).all():
@@ -86,7 +93,7 @@ class MultilevelPreconditioner:
             s = 0.0
             for m in range(self.grid.start[k], self.grid.start[k + 1]):
                 i = self.grid.members[m]
-                if self.pt.unknown[i]:
+                if i < self.pt.rows[None] and self.pt.unknown[i]:  # the scene's rows; a ghost has no unknown
                     s += r[i]
             self.rs[k] = s
             if s != 0.0:

@@ -509,9 +509,6 @@ class Scene:
         if self.mirror and self.dim != 3:
             raise ValueError("mirror=True makes the tank's y = lo face a plane of symmetry: a 3D scene needs it; "
                              "a 2D scene is already a slice")
-        if self.mirror and self.numerics.cg_preconditioner != "jacobi":
-            raise ValueError(f"mirror=True needs cg_preconditioner='jacobi' (the multilevel preconditioner does not "
-                             f"couple mirror ghosts), got {self.numerics.cg_preconditioner!r}")
         parts = [("tank", self.tank)] + [(f"fluid[{i}]", b) for i, b in enumerate(self.fluid)] \
             + [(f"solids[{i}]", b) for i, b in enumerate(self.solids)]
         for label, box in parts:

@@ -52,16 +52,17 @@ def test_the_half_is_the_whole_scene_cut_at_the_plane():
     assert half.x[:, 1].min() > 0.5 * WIDTH
 
 
-@pytest.fixture(scope="module")
-def pair_of_runs():
+@pytest.fixture(scope="module", params=["jacobi", "multilevel"])
+def pair_of_runs(request):
     """Six steps of each, with the default wall contact rule on: it is order-free (docs/stability.md item 21),
     so where two faces meet (the block's foot on the bed) the half's ghosts and the whole's twins, listed in
     other orders, are held alike. The rule as it was before, face by face in the neighbour list's order, put
-    the half 23 Pa off the whole here."""
+    the half 23 Pa off the whole here. Both preconditioners: the multilevel one counts a ghost's coupling in
+    its source's block."""
     steps = 6
     out = {}
     for mirror in (False, True):
-        sim = Simulation(block_in_water(mirror))
+        sim = Simulation(block_in_water(mirror, cg_preconditioner=request.param))
         x0 = sim.data.x.copy()
         for _ in range(steps):
             sim.step()
@@ -95,12 +96,43 @@ def test_the_half_reads_the_whole_scenes_sensor_and_half_its_force(pair_of_runs,
     assert abs(hf[1]) > 0 and abs(wf[1]) < 1e-6 * abs(wf[2])   # the half feels the water beside it; the whole's cancels
 
 
+def test_the_multilevel_coarse_diagonals_of_a_mirrored_half_count_the_ghosts_couplings(pair_of_runs, tol):
+    """Every block's coarse diagonal is e_B^T A e_B of the half's matrix as CG applies it (a ghost's pressure is
+    its source's unknown, so a pair with a ghost couples to the source's block). Built from the ghost's own
+    cell instead, the blocks beside the plane miss those couplings (measured up to 32 % of a block's
+    diagonal); M^-1 stays symmetric positive definite either way, so only this test sees it."""
+    hs = pair_of_runs[True][0]
+    ppe, ml = hs.ppe, hs.ppe.multilevel
+    if ml is None:
+        pytest.skip("the Jacobi run of the pair")
+    idx = np.nonzero(hs.particles.get("unknown") == 1)[0]
+    A = np.zeros((len(idx), len(idx)))
+    probe = np.zeros(hs.particles.capacity, dtype=ppe.d.to_numpy().dtype)
+    for c, i in enumerate(idx):  # A column by column, as CG applies it
+        probe[:] = 0
+        probe[i] = 1
+        ppe.d.from_numpy(probe)
+        ppe.apply(hs.pairs, ppe.d, ppe.ad)
+        A[:, c] = ppe.ad.to_numpy()[idx]
+    ml.setup(hs.pairs)
+    dg, coord = ml.dg.to_numpy(), ml.coord.to_numpy()[idx]
+    worst = 0.0
+    for lvl in range(ml.levels):
+        c = coord >> lvl
+        block = c[:, 2]
+        for a in (1, 0):
+            block = block * ml.dims[lvl][a] + c[:, a]
+        for blk in np.unique(block):
+            m = block == blk
+            expect = A[np.ix_(m, m)].sum()
+            worst = max(worst, abs(dg[ml.offsets[lvl] + blk] - expect) / abs(expect))
+    assert worst < 10 * tol, worst
+
+
 def test_mirror_bad_input_is_refused_before_any_compute():
     with pytest.raises(ValueError, match="3D scene"):
         Scene(name="flat", dim=2, dx=0.1, tank=Tank(lo=(0, 0), hi=(0.8, 0.7)),
               fluid=(FluidBlock(lo=(0, 0), hi=(0.8, 0.5)),), mirror=True)
-    with pytest.raises(ValueError, match="cg_preconditioner='jacobi'"):
-        block_in_water(True, cg_preconditioner="multilevel")
     with pytest.raises(ValueError, match="mirror_room"):
         taisph.Numerics(mirror_room=0.5)
 
