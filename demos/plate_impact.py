@@ -1,7 +1,7 @@
 """Regular waves slamming the underside of a horizontal plate: the case of Sec. 3.2 of Zheng et al. (2014).
 
     python demos/plate_impact.py                  # coarse (dx = 8 cm, whole width, to 12 s): under 30 min on 2 cores
-    python demos/plate_impact.py --quick          # dx = 10 cm, half width, to 3.6 s: every output (minutes)
+    python demos/plate_impact.py --quick          # dx = 10 cm, half width, plate 1.2 m out, to 5.2 s: every output
     python demos/plate_impact.py --paper          # the paper's dx = 5 cm, 40 s (hours on a CPU; use a GPU)
     python demos/plate_impact.py --dx 0.05 --t-end 14 --symmetry --variants corrected --out runs/pi
 
@@ -52,8 +52,9 @@ def parse(argv=None):
                     "width's: see the README)")
     ap.add_argument("--width", type=float, default=None, help="flume width (m), an even number of dx; default the "
                     "nearest such to 1.5 m (1.44 m at dx = 0.08 m; --quick: 1.0)")
-    ap.add_argument("--quick", action="store_true", help="dx = 0.1 m, 1.0 m wide, half width, to 3.6 s, one ramp period: "
-                    "every output, fast (the wave has not settled: no impact statistics)")
+    ap.add_argument("--quick", action="store_true", help="dx = 0.1 m, 1.0 m wide, half width, the plate 1.5 m from "
+                    "the paddle (not 3.0), one ramp period, to 5.2 s: every output from "
+                    "one analysed impact, fast (one wave: no standard errors, not the paper's geometry)")
     ap.add_argument("--paper", action="store_true", help="the paper's dx = 0.05 m and 40 s")
     ap.add_argument("--arch", default="auto", choices=("auto", "cpu", "cuda"))
     ap.add_argument("--out", default="runs/plate_impact", help="output directory")
@@ -61,11 +62,15 @@ def parse(argv=None):
     a = ap.parse_args(argv)
     if a.quick and a.paper:
         ap.error("--quick and --paper exclude each other")
-    preset = dict(dx=0.1, t_end=3.6, ramp=1.0, width=1.0) if a.quick else \
-        dict(dx=0.05, t_end=40.0, ramp=2.0, width=None) if a.paper else dict(dx=0.08, t_end=12.0, ramp=2.0, width=None)
+    # --quick: the plate nearer the paddle, so that the full-height wave reaches it at ramp + 1.2 m / c_g = 2.4 s
+    # and one whole impact window lies before 5.2 s (from 3.0 m it can take to 6.6 s)
+    paper_flume = dict(plate_x=3.0, working_length=3.8)
+    preset = dict(dx=0.1, t_end=5.2, ramp=1.0, width=1.0, plate_x=1.2, working_length=3.8) if a.quick else \
+        dict(dx=0.05, t_end=40.0, ramp=2.0, width=None, **paper_flume) if a.paper else \
+        dict(dx=0.08, t_end=12.0, ramp=2.0, width=None, **paper_flume)
     a.dx = preset["dx"] if a.dx is None else a.dx
     a.t_end = preset["t_end"] if a.t_end is None else a.t_end
-    a.ramp = preset["ramp"]
+    a.ramp, a.plate_x, a.working_length = preset["ramp"], preset["plate_x"], preset["working_length"]
     if a.width is None:   # the quick preset's 1.0 m is 10 of its dx; another dx takes the scene's default
         a.width = preset["width"] if a.dx == preset["dx"] else None
     a.symmetry = a.symmetry or a.quick  # the smoke run is the cheaper half model; it exercises the mirror twins
@@ -78,7 +83,8 @@ def build(a, variant):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         scene = scenes.plate_impact(dim=3, dx=a.dx, t_end=a.t_end, width=a.width, symmetry=a.symmetry,
-                                    ramp_periods=a.ramp, variant=variant)
+                                    ramp_periods=a.ramp, plate_x=a.plate_x, working_length=a.working_length,
+                                    variant=variant)
     return scene, [str(w.message) for w in caught]
 
 
@@ -225,9 +231,17 @@ def renders(out, path, run, summary, scene):
     return files, dict(impact_start=float(start), how=note)
 
 
+def fmt(v: float, spec: str = ".0f") -> str:
+    """A figure of the summary, '-' where there is none (a sensor with no wave above the threshold; the standard
+    error or the period of a run with a single wave)."""
+    return format(v, spec) if math.isfinite(v) else "-"
+
+
 def write_summary(out, a, scene, costs, summaries, warnings_, render_info, files, failed=None):
     lines = [f"# Plate impact, dx = {scene.dx} m, to {a.t_end} s ({'half width, symmetry plane' if a.symmetry else 'whole width'})",
-             "", f"taisph {taisph.__version__}, arch {backend.current().arch} {backend.current().precision}", ""]
+             "", f"taisph {taisph.__version__}, arch {backend.current().arch} {backend.current().precision}; the plate's "
+             f"leading edge {a.plate_x:g} m from the paddle" + ("" if a.plate_x == 3.0 else " (the paper's: 3.0 m)"),
+             ""]
     if warnings_:
         lines += ["Warnings:", ""] + [f"- {w}" for w in warnings_] + [""]
     if scene.dx > 0.05 + 1e-9:
@@ -245,24 +259,25 @@ def write_summary(out, a, scene, costs, summaries, warnings_, render_info, files
               "estimate ± its bootstrap standard error over the waves / Shepard probe):", "",
               "| sensor | row | " + " | ".join(summaries) + " |", "|---|---|" + "---|" * len(summaries)]
     for n in range(1, 26):
-        cells = [f"{value_of(s, n):.0f} ± {value_of(s, n, key='significant_error'):.0f} / "
-                 f"{value_of(s, n, 'probe'):.0f}" for s in summaries.values()]
+        cells = [f"{fmt(value_of(s, n))} ± {fmt(value_of(s, n, key='significant_error'))} / "
+                 f"{fmt(value_of(s, n, 'probe'))}" for s in summaries.values()]
         lines.append(f"| {n} | {(n - 1) // 5} | " + " | ".join(cells) + " |")
     lines += ["", "Checks:", ""]
     for label, s in summaries.items():
-        lags = ", ".join(f"row {r}: {1e3 * v['lag']:.0f} ms (x/c {1e3 * v['expected']:.0f})"
+        lags = ", ".join(f"row {r}: {fmt(1e3 * v['lag'])} ms (x/c {1e3 * v['expected']:.0f})"
                          for r, v in s["row_lags"].items())
         osc = np.nanmedian([e["sensor"]["oscillation"] for e in s["sensors"].values()])
         suc = np.nanmedian([e["sensor"]["suction_share"] for e in s["sensors"].values()])
-        lines += [f"- **{label}**: {s['windows']} waves analysed from {s['t_start']:.1f} s; sensor peaks every "
-                  f"{s['sensor_period']:.3f} s (median; T = {s['T']}), uplift every {s['uplift_period']:.3f} s, "
-                  f"significant uplift {s['uplift_significant']:.4g} ± {s['uplift_significant_error']:.2g} N, "
+        lines += [f"- **{label}**: {s['windows']} wave{'' if s['windows'] == 1 else 's'} analysed from {s['t_start']:.1f} s; sensor peaks every "
+                  f"{fmt(s['sensor_period'], '.3f')} s (median; T = {s['T']}), uplift every "
+                  f"{fmt(s['uplift_period'], '.3f')} s, significant uplift {fmt(s['uplift_significant'], '.4g')} ± "
+                  f"{fmt(s['uplift_significant_error'], '.2g')} N, "
                   f"median uplift impulse "
-                  f"{s['uplift_impulse']:.3g} N s per wave"
+                  f"{fmt(s['uplift_impulse'], '.3g')} N s per wave"
                   f"{' (on the modelled half of the plate)' if s['half_width'] else ''}; significant peaks "
-                  f"{s['peak_range'][0]:.0f}-"
-                  f"{s['peak_range'][1]:.0f} Pa (sanity band 300-10,000); onset lags {lags}; median oscillation "
-                  f"{osc:.2f} (1: one rise and fall), suction share after the peak {100 * suc:.1f} %"
+                  f"{fmt(s['peak_range'][0])}-"
+                  f"{fmt(s['peak_range'][1])} Pa (sanity band 300-10,000); onset lags {lags}; median oscillation "
+                  f"{fmt(osc, '.2f')} (1: one rise and fall), suction share after the peak {fmt(100 * suc, '.1f')} %"
                   + ("" if not math.isfinite(s["mirror_difference"]) else
                      f"; largest mirror-sensor difference {100 * s['mirror_difference']:.1f} % of the mean")]
     lines += ["", f"Pictures at {render_info.get('impact_start', float('nan')):.3f} s + 0.2, 0.5, 0.8 T "

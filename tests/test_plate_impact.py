@@ -218,7 +218,12 @@ def test_quick_demo_writes_every_output(tmp_path):
         for name, series in run.probes.items():
             assert np.all(np.isfinite(series)), name
         assert np.all(np.isfinite(run.forces["uplift_z"]))
-        assert len(summary["summaries"][v]["sensors"]) == 15
+        s = summary["summaries"][v]
+        assert len(s["sensors"]) == 15
+        # the plate is 1.2 m from the paddle, so the run holds one whole impact of the full-height wave
+        assert s["windows"] >= 1 and np.isfinite(s["uplift_significant"]) and s["uplift_significant"] > 0
+        assert any(np.isfinite(e["sensor"]["significant"]) for e in s["sensors"].values())
+    assert "nan" not in (out / "summary.md").read_text()   # a missing figure reads '-'
     pics = sorted((out / "renders").glob("*.png")) if (out / "renders").exists() else []
     how = summary["renders"].get("how", "")
     if how.startswith("skipped"):
