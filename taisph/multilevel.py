@@ -85,7 +85,7 @@ class MultilevelPreconditioner:
                     ti.atomic_add(self.dg[self.index(c, lvl)], v[lvl])
 
     @ti.kernel
-    def apply(self, r: ti.template(), z: ti.template()) -> float:
+    def apply(self, r: ti.template(), z: ti.template()) -> ti.f64:
         """z = M^-1 r over the unknowns (0 elsewhere); returns r.z."""
         for o in range(ti.static(self.sizes[0]), self.size):
             self.rs[o] = 0.0
@@ -100,7 +100,7 @@ class MultilevelPreconditioner:
                 c = self.decode(k)
                 for lvl in ti.static(range(1, self.levels)):
                     ti.atomic_add(self.rs[self.index(c, lvl)], s)
-        rz = 0.0
+        rz = ti.f64(0.0)  # summed in f64 at either precision, as PressureSolver's dot products
         for i in range(self.pt.rows[None]):
             zi = 0.0
             if self.pt.unknown[i]:
@@ -111,5 +111,5 @@ class MultilevelPreconditioner:
                     if self.dg[o] > 0.0:
                         zi += self.rs[o] / self.dg[o]
             z[i] = zi
-            rz += r[i] * zi
+            rz += ti.f64(r[i] * zi)
         return rz

@@ -121,8 +121,10 @@ class PressureSolver:
         self.z = ti.field(float, shape=cap)
         self.d = ti.field(float, shape=cap)
         self.ad = ti.field(float, shape=cap)
-        self.dot2 = ti.field(float, shape=())
-        self.rr0 = ti.field(float, shape=())
+        # CG's dot products are summed in f64 at either precision: an f32 sum over 10^5 terms carries a
+        # relative error near the 1e-6 tolerance and stalls the solve (docs/performance.md)
+        self.dot2 = ti.field(ti.f64, shape=())
+        self.rr0 = ti.field(ti.f64, shape=())
         self.count = ti.field(ti.i32, shape=())
         self.fallbacks = ti.field(ti.i32, shape=())
 
@@ -399,12 +401,12 @@ class PressureSolver:
             self.pt.p_prev[i] = pn
 
     @ti.kernel
-    def _start(self, pairs: ti.template()) -> float:
+    def _start(self, pairs: ti.template()) -> ti.f64:
         """r = b - A p (warm start from the last pressure), z = M^-1 r, d = z; returns r.z; dot2 = b.b,
         rr0 = r.r."""
-        rz = 0.0
-        bb = 0.0
-        rr = 0.0
+        rz = ti.f64(0.0)
+        bb = ti.f64(0.0)
+        rr = ti.f64(0.0)
         for i in range(self.pt.rows[None]):
             ri = 0.0
             zi = 0.0
@@ -414,27 +416,27 @@ class PressureSolver:
             self.r[i] = ri
             self.z[i] = zi
             self.d[i] = zi
-            rz += ri * zi
-            bb += self.b[i] * self.b[i]
-            rr += ri * ri
+            rz += ti.f64(ri * zi)
+            bb += ti.f64(self.b[i] * self.b[i])
+            rr += ti.f64(ri * ri)
         self.dot2[None] = bb
         self.rr0[None] = rr
         return rz
 
     @ti.kernel
-    def _matvec_dot(self, pairs: ti.template()) -> float:
-        s = 0.0
+    def _matvec_dot(self, pairs: ti.template()) -> ti.f64:
+        s = ti.f64(0.0)
         for i in range(self.pt.rows[None]):
             a = self.apply_row(pairs, self.d, i)
             self.ad[i] = a
-            s += self.d[i] * a
+            s += ti.f64(self.d[i] * a)
         return s
 
     @ti.kernel
-    def _update(self, alpha_: float) -> float:
+    def _update(self, alpha_: float) -> ti.f64:
         """p += alpha d, r -= alpha Ad, z = M^-1 r; returns r.z; dot2 = r.r."""
-        rz = 0.0
-        rr = 0.0
+        rz = ti.f64(0.0)
+        rr = ti.f64(0.0)
         for i in range(self.pt.rows[None]):
             if self.pt.unknown[i]:
                 self.pt.p[i] += alpha_ * self.d[i]
@@ -442,8 +444,8 @@ class PressureSolver:
                 self.r[i] = ri
                 zi = ri / self.diag[i]
                 self.z[i] = zi
-                rz += ri * zi
-                rr += ri * ri
+                rz += ti.f64(ri * zi)
+                rr += ti.f64(ri * ri)
         self.dot2[None] = rr
         return rz
 

@@ -109,3 +109,26 @@ def test_multilevel_preconditioner_cuts_cg_iterations_in_still_water():
         p[pc] = sim.particles.get_by_pid("p")
     assert iters["multilevel"] < 0.75 * iters["jacobi"]
     assert np.abs(p["multilevel"] - p["jacobi"]).max() < 1e-4 * 1000.0 * 9.81 * 0.8
+
+
+@pytest.mark.slow  # two 3D benchmark processes at 229k particles, about 4 minutes on 2 cores
+def test_f32_cg_needs_at_most_a_third_more_iterations_than_f64_at_229k_particles():
+    """CG sums its dot products in f64 at either precision. Summed in f32, r.z over 2e5 terms carried a
+    relative error near the 1e-6 tolerance and the 3D benchmark's f32 solve took 241 iterations a step against
+    f64's 160 (1.51x); summed in f64 it takes 190 (1.19x; docs/performance.md). Run on the CPU in both
+    precisions (the suite's arch does not matter: this measures the arithmetic)."""
+    import json
+    import os
+    import subprocess
+    import sys
+    iters = {}
+    for precision in ("f64", "f32"):
+        cmd = [sys.executable, "-m", "taisph", "bench", "--json", "--sizes", "231000", "--steps", "3",
+               "--arch", "cpu", "--precision", precision]
+        res = subprocess.run(cmd, capture_output=True, text=True, timeout=1200,
+                             env=dict(os.environ, TI_SKIP_VERSION_CHECK="ON"))
+        assert res.returncode == 0, res.stderr[-2000:]
+        row = json.loads([line for line in res.stdout.splitlines() if line.startswith("{")][-1])
+        assert row["precision"] == precision
+        iters[precision] = row["cg_iters_mean"]
+    assert iters["f32"] <= 1.33 * iters["f64"], iters
