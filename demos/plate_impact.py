@@ -277,7 +277,10 @@ def write_summary(out, a, scene, costs, summaries, warnings_, render_info, files
                   f"{' (on the modelled half of the plate)' if s['half_width'] else ''}; significant peaks "
                   f"{fmt(s['peak_range'][0])}-"
                   f"{fmt(s['peak_range'][1])} Pa (sanity band 300-10,000); onset lags {lags}; median oscillation "
-                  f"{fmt(osc, '.2f')} (1: one rise and fall), suction share after the peak {fmt(100 * suc, '.1f')} %"
+                  f"{fmt(osc, '.2f')} (1: one rise and fall), suction share after the peak {fmt(100 * suc, '.1f')} %; "
+                  f"median impact duration (impulse / peak) {fmt(1e3 * s['duration'])} ms against the "
+                  f"{1e3 * s['support_time']:.0f} ms the wetting front takes to cross a sensor's support 2h at c "
+                  f"(where they agree the peaks are set by dx)"
                   + ("" if not math.isfinite(s["mirror_difference"]) else
                      f"; largest mirror-sensor difference {100 * s['mirror_difference']:.1f} % of the mean")]
     lines += ["", f"Pictures at {render_info.get('impact_start', float('nan')):.3f} s + 0.2, 0.5, 0.8 T "

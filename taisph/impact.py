@@ -10,7 +10,14 @@ that the impacts lie mid-window (the phase of the series' largest value). In eac
   -`suction` x the peak: the "unphysical negative pressures after the peak" that Zheng et al. (2014) report
   for standard ISPH (the slow suction as the crest leaves the plate comes later, about half a period on);
 - the **oscillation** is the window's total variation over twice its range: 1 for a pressure that rises and
-  falls once, larger the more it rings or is noisy.
+  falls once, larger the more it rings or is noisy;
+- the **duration** is the impulse over the peak (s): the width of a rectangle of the peak's height holding the
+  wave's impulse, sqrt(pi) tau for a Gaussian pulse exp(-(t/tau)^2).
+
+A sensor reads a kernel-weighted mean over its support (2h across), so when the wetting front sweeps it at the
+phase speed c its pressure cannot rise and fall in less than about 2h/c, whatever the flow's own time scale.
+`plate_summary` gives that **support time** beside the sensors' median duration: where they agree the peaks are
+set by the resolution and grow as dx falls, while the impulses are not (README, plate impact).
 
 The **significant peak pressure** (the paper: "the average value of the largest peak pressure") is defined
 here as the mean of the highest third of the per-wave peaks, like the significant wave height H1/3; with
@@ -48,6 +55,11 @@ class Impacts:
     @property
     def significant(self) -> float:
         return significant_peak(self.peak)
+
+    @property
+    def duration(self) -> np.ndarray:
+        """Impulse over peak of each wave (s)."""
+        return self.impulse / self.peak
 
     @property
     def significant_error(self) -> float:
@@ -192,8 +204,9 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
     threshold (Pa) 0.1 rho g H by default. Returns plain numbers: per-sensor significant peak, peak count and
     period, suction share and oscillation (medians over waves), the median of the sensors' periods, the row
     onset lags against the phase speed, the significant uplift force (its threshold: the pressure threshold
-    times the plate's area) and its median per-wave impulse (N s: chaotic peaks scatter, impulses much less)
-    and, for a full-width run, the largest difference between mirror sensors."""
+    times the plate's area) and its median per-wave impulse (N s: chaotic peaks scatter, impulses much less),
+    the sensors' median impact duration against the support time 2h/c and, for a full-width run, the largest
+    difference between mirror sensors."""
     from .scenes import mirror_sensor
     from .waves import LinearWave
 
@@ -223,7 +236,8 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
                                max=float(im.peak.max()) if im.n else math.nan,
                                suction_share=float(np.median(im.suction_share)) if im.n else math.nan,
                                oscillation=float(np.median(im.oscillation)) if im.n else math.nan,
-                               impulse=float(np.median(im.impulse)) if im.n else math.nan)
+                               impulse=float(np.median(im.impulse)) if im.n else math.nan,
+                               duration=float(np.median(im.duration)) if im.n else math.nan)
         sensors[n] = entry
     lags = row_lags(found, {k: v[1] for k, v in layout.items()})
     spacing = {r: float(np.mean([v[3] for v in layout.values() if v[1] == r])) for r in lags}
@@ -240,6 +254,7 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
         asym = float(np.nanmax(diffs) / ref) if diffs and ref > 0 else math.nan
     all_sig = [e["sensor"]["significant"] for e in sensors.values() if np.isfinite(e["sensor"]["significant"])]
     periods = [e["sensor"]["period"] for e in sensors.values() if np.isfinite(e["sensor"]["period"])]
+    durations = [e["sensor"]["duration"] for e in sensors.values() if np.isfinite(e["sensor"]["duration"])]
     return dict(T=T, c=wave.c, t_start=t_start, t_end=float(t[-1]), threshold=threshold, windows=len(windows),
                 half_width=half, sensors=sensors, row_lags=lag_rows,
                 sensor_period=float(np.median(periods)) if periods else math.nan,
@@ -247,4 +262,6 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
                 uplift_period=up.period, uplift_waves=up.n,
                 uplift_impulse=float(np.median(up.impulse)) if up.n else math.nan,
                 peak_range=(float(min(all_sig)), float(max(all_sig))) if all_sig else (math.nan,) * 2,
+                duration=float(np.median(durations)) if durations else math.nan,
+                support_time=2.0 * scene.numerics.h_factor * scene.dx / wave.c,
                 mirror_difference=asym)

@@ -60,6 +60,19 @@ def test_per_wave_peaks_period_and_significant_peak_of_a_slamming_series():
     assert np.all(found.impulse[ringing] > expected[ringing])
 
 
+def test_duration_is_the_width_of_the_impulse_at_the_peaks_height_whatever_the_amplitude():
+    """A Gaussian pulse A exp(-(t/tau)^2) holds sqrt(pi) A tau: its duration is sqrt(pi) tau for every A."""
+    t = np.arange(0.0, 8.0, 0.0005)
+    for tau in (0.01, 0.04):
+        p = np.zeros_like(t)
+        amps = (500.0, 1500.0, 4000.0, 900.0)
+        for k, a in enumerate(amps):
+            p += a * np.exp(-((t - 2.0 - k * T) / tau) ** 2)
+        found = impacts(t, p, T, threshold=100.0)
+        assert found.n == len(amps)
+        np.testing.assert_allclose(found.duration, math.sqrt(math.pi) * tau, rtol=1e-3)
+
+
 def test_dry_windows_and_a_dry_series_give_no_impact():
     t, p = slam_series([1000.0, 0.0, 0.0, 1000.0, 1000.0])
     found = impacts(t, p, T, threshold=300.0)   # the hump (200 Pa) alone is under the threshold
