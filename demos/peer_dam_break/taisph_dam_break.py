@@ -9,6 +9,7 @@ first step (which carries ~10 s of kernel compilation) counted at the median ste
 Usage (one thread):
   TI_SKIP_VERSION_CHECK=ON .venv/bin/python taisph_dam_break.py \
       --n 34 --threads 1 --out taisph_n34.json [--t-end 0.26] [--run-file taisph_n34.h5] [--max-steps K]
+      [--preconditioner multilevel] [--cg-tol 1e-4]
 """
 import argparse
 import json
@@ -24,6 +25,9 @@ def parse():
     p = base_parser(__doc__, 'taisph.json')
     p.add_argument("--run-file", default=None, help="taisph run file (HDF5); default: OUT with .h5")
     p.add_argument("--max-steps", type=int, default=None, help="stop after this many steps (dry runs)")
+    p.add_argument("--preconditioner", choices=("jacobi", "multilevel"), default="jacobi",
+                   help="Numerics.cg_preconditioner (default jacobi, taisph's default)")
+    p.add_argument("--cg-tol", type=float, default=1e-6, help="Numerics.cg_tol (default 1e-6, taisph's default)")
     return p.parse_args()
 
 
@@ -43,7 +47,8 @@ def main():
     backend = taisph.init(arch="cpu", threads=args.threads, quiet=True)
     a, n = args.a, args.n
     dx = a / n
-    scene = taisph.scenes.dam_break(dim=3, a=a, dx=dx, t_end=args.t_end)
+    scene = taisph.scenes.dam_break(dim=3, a=a, dx=dx, t_end=args.t_end, cg_preconditioner=args.preconditioner,
+                                    cg_tol=args.cg_tol)
     t0 = time.perf_counter()
     sim = taisph.Simulation(scene)
     t1 = time.perf_counter()
