@@ -96,6 +96,7 @@ def test_the_half_reads_the_whole_scenes_sensor_and_half_its_force(pair_of_runs,
     assert abs(hf[1]) > 0 and abs(wf[1]) < 1e-6 * abs(wf[2])   # the half feels the water beside it; the whole's cancels
 
 
+@pytest.mark.parametrize("pair_of_runs", ["multilevel"], indirect=True)
 def test_the_multilevel_coarse_diagonals_of_a_mirrored_half_count_the_ghosts_couplings(pair_of_runs, tol):
     """Every block's coarse diagonal is e_B^T A e_B of the half's matrix as CG applies it (a ghost's pressure is
     its source's unknown, so a pair with a ghost couples to the source's block). Built from the ghost's own
@@ -103,8 +104,6 @@ def test_the_multilevel_coarse_diagonals_of_a_mirrored_half_count_the_ghosts_cou
     diagonal); M^-1 stays symmetric positive definite either way, so only this test sees it."""
     hs = pair_of_runs[True][0]
     ppe, ml = hs.ppe, hs.ppe.multilevel
-    if ml is None:
-        pytest.skip("the Jacobi run of the pair")
     idx = np.nonzero(hs.particles.get("unknown") == 1)[0]
     A = np.zeros((len(idx), len(idx)))
     probe = np.zeros(hs.particles.capacity, dtype=ppe.d.to_numpy().dtype)
