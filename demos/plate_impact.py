@@ -52,7 +52,7 @@ def parse(argv=None):
                     "width's: see the README)")
     ap.add_argument("--width", type=float, default=None, help="flume width (m), an even number of dx; default the "
                     "nearest such to 1.5 m (1.44 m at dx = 0.08 m; --quick: 1.0)")
-    ap.add_argument("--quick", action="store_true", help="dx = 0.1 m, 1.0 m wide, half width, the plate 1.5 m from "
+    ap.add_argument("--quick", action="store_true", help="dx = 0.1 m, 1.0 m wide, half width, the plate 1.2 m from "
                     "the paddle (not 3.0), one ramp period, to 5.2 s: every output from "
                     "one analysed impact, fast (one wave: no standard errors, not the paper's geometry)")
     ap.add_argument("--paper", action="store_true", help="the paper's dx = 0.05 m and 40 s")
@@ -65,7 +65,7 @@ def parse(argv=None):
     # --quick: the plate nearer the paddle, so that the full-height wave reaches it at ramp + 1.2 m / c_g = 2.4 s
     # and one whole impact window lies before 5.2 s (from 3.0 m it can take to 6.6 s)
     paper_flume = dict(plate_x=3.0, working_length=3.8)
-    preset = dict(dx=0.1, t_end=5.2, ramp=1.0, width=1.0, plate_x=1.2, working_length=3.8) if a.quick else \
+    preset = dict(dx=0.1, t_end=5.2, ramp=1.0, width=1.0, **dict(paper_flume, plate_x=1.2)) if a.quick else \
         dict(dx=0.05, t_end=40.0, ramp=2.0, width=None, **paper_flume) if a.paper else \
         dict(dx=0.08, t_end=12.0, ramp=2.0, width=None, **paper_flume)
     a.dx = preset["dx"] if a.dx is None else a.dx
@@ -268,7 +268,8 @@ def write_summary(out, a, scene, costs, summaries, warnings_, render_info, files
                          for r, v in s["row_lags"].items())
         osc = np.nanmedian([e["sensor"]["oscillation"] for e in s["sensors"].values()])
         suc = np.nanmedian([e["sensor"]["suction_share"] for e in s["sensors"].values()])
-        lines += [f"- **{label}**: {s['windows']} wave{'' if s['windows'] == 1 else 's'} analysed from {s['t_start']:.1f} s; sensor peaks every "
+        waves = f"{s['windows']} wave{'' if s['windows'] == 1 else 's'}"
+        lines += [f"- **{label}**: {waves} analysed from {s['t_start']:.1f} s; sensor peaks every "
                   f"{fmt(s['sensor_period'], '.3f')} s (median; T = {s['T']}), uplift every "
                   f"{fmt(s['uplift_period'], '.3f')} s, significant uplift {fmt(s['uplift_significant'], '.4g')} ± "
                   f"{fmt(s['uplift_significant_error'], '.2g')} N, "

@@ -340,8 +340,8 @@ def test_3d_plate_peaks_repeat_at_T_lie_in_the_band_and_twins_agree(plate_3d):
 def test_3d_plate_impacts_last_the_time_the_wetting_front_takes_to_cross_a_sensors_support(plate_3d):
     """A sensor averages over its kernel support, 2h across, so its pressure cannot rise and fall faster than
     the wetting front sweeps that support at the phase speed: impulse / peak is about 2h/c. Measured, the
-    sensors' median: 0.85-1.01 times 2h/c in five 3D runs from dx = 0.1 to 0.05 m, over 12 s and 26 s (0.90-0.99 at 0.1 m;
-    README, plate impact). So the peaks grow as dx falls while the impulses do not. The 2D strips' impacts
-    are sharper (0.61-0.86)."""
+    sensors' median: 0.85-1.01 times 2h/c in five 3D runs from dx = 0.1 to 0.05 m, over 12 s and 26 s
+    (0.90-0.99 at 0.1 m; README, plate impact). So the peaks grow as dx falls while the impulses do not. The
+    2D strips' impacts are sharper (0.61-0.86)."""
     _, s = plate_3d
     assert 0.75 < s["duration"] / s["support_time"] < 1.25, (s["duration"], s["support_time"])
