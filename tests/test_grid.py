@@ -86,7 +86,9 @@ def test_pair_capacity_overflow_raises_before_writing():
         small.build_from_cells(grid, SUPPORT * h)
 
 
-@pytest.mark.parametrize("dim,steps", [(2, 25), (3, 4)])
+# the 3D case (four 3D Simulations, 100 s of kernel compilation on 2 cores) runs with the slow suite, so that
+# the default run stays within 15 minutes; the 2D case walks the same code
+@pytest.mark.parametrize("dim,steps", [(2, 25), pytest.param(3, 4, marks=pytest.mark.slow)])
 def test_the_direct_neighbour_list_gives_the_verlet_list_run_bit_for_bit(dim, steps):
     """Numerics.neighbour_list="direct" walks the pairs within 2h from the cells at r^n and at r* instead of
     filtering them from a candidate list: the same pairs in the same order, so with shifting off a dam break
