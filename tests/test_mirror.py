@@ -9,6 +9,7 @@ from taisph.errors import ParticleCapacityError
 from taisph.geometry import build_particles
 from taisph.kinds import Kind
 from taisph.simulation import Simulation
+from util import assembled_matrix
 
 DX = 0.1
 WIDTH = 1.0          # the whole tank; the plane is y = 0.5
@@ -103,16 +104,9 @@ def test_the_multilevel_coarse_diagonals_of_a_mirrored_half_count_the_ghosts_cou
     cell instead, the blocks beside the plane miss those couplings (measured up to 32 % of a block's
     diagonal); M^-1 stays symmetric positive definite either way, so only this test sees it."""
     hs = pair_of_runs[True][0]
-    ppe, ml = hs.ppe, hs.ppe.multilevel
+    ml = hs.ppe.multilevel
     idx = np.nonzero(hs.particles.get("unknown") == 1)[0]
-    A = np.zeros((len(idx), len(idx)))
-    probe = np.zeros(hs.particles.capacity, dtype=ppe.d.to_numpy().dtype)
-    for c, i in enumerate(idx):  # A column by column, as CG applies it
-        probe[:] = 0
-        probe[i] = 1
-        ppe.d.from_numpy(probe)
-        ppe.apply(hs.pairs, ppe.d, ppe.ad)
-        A[:, c] = ppe.ad.to_numpy()[idx]
+    A = assembled_matrix(hs)[0]
     ml.setup(hs.pairs)
     dg, coord = ml.dg.to_numpy(), ml.coord.to_numpy()[idx]
     worst = 0.0

@@ -6,6 +6,7 @@ import pytest
 from taisph import scenes
 from taisph.errors import PressureSolveError
 from taisph.simulation import Simulation
+from util import assembled_matrix
 
 
 def jittered_sim(variant, **kw):
@@ -17,20 +18,6 @@ def jittered_sim(variant, **kw):
     x[fluid] += np.random.default_rng(7).uniform(-0.15, 0.15, x[fluid].shape) * sc.dx
     pt.x.from_numpy(x)
     return sim
-
-
-def assembled_matrix(sim):
-    ppe, pt = sim.ppe, sim.particles
-    idx = np.nonzero(pt.get("unknown") == 1)[0]
-    A = np.zeros((len(idx), len(idx)))
-    probe = np.zeros(pt.capacity, dtype=ppe.d.to_numpy().dtype)
-    for c, i in enumerate(idx):
-        probe[:] = 0
-        probe[i] = 1
-        ppe.d.from_numpy(probe)
-        ppe.apply(sim.pairs, ppe.d, ppe.ad)
-        A[:, c] = ppe.ad.to_numpy()[idx]
-    return A, ppe.b.to_numpy()[idx], pt.get("p")[idx]
 
 
 @pytest.mark.parametrize("variant", ["standard", "corrected"])

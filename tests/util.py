@@ -63,3 +63,19 @@ def brute_force_pairs(x, radius):
         js = np.nonzero(d[i] < radius)[0]
         out.append(set(js[js != i].tolist()))
     return out
+
+
+def assembled_matrix(sim):
+    """The PPE matrix over the unknowns as CG applies it (column by column through PressureSolver.apply; a
+    mirror ghost's column folds into its source's), its right-hand side and the solved pressure."""
+    ppe, pt = sim.ppe, sim.particles
+    idx = np.nonzero(pt.get("unknown") == 1)[0]
+    A = np.zeros((len(idx), len(idx)))
+    probe = np.zeros(pt.capacity, dtype=ppe.d.to_numpy().dtype)
+    for c, i in enumerate(idx):
+        probe[:] = 0
+        probe[i] = 1
+        ppe.d.from_numpy(probe)
+        ppe.apply(sim.pairs, ppe.d, ppe.ad)
+        A[:, c] = ppe.ad.to_numpy()[idx]
+    return A, ppe.b.to_numpy()[idx], pt.get("p")[idx]
