@@ -1,6 +1,7 @@
 """What the two dam-break drivers share: the reference, the command line and the front error. Plain Python
 (the DFSPH driver runs in SPlisHSPlasH's own environment, without taisph)."""
 import argparse
+import json
 import os
 
 G = 9.81
@@ -31,3 +32,33 @@ def front_errors(np, T, Z, ref, shift, lo=1.0, hi=3.0):
     e = np.interp(ref[m, 0] - shift, T, Z) / ref[m, 1] - 1
     return {"T_ref": ref[m, 0].tolist(), "Z_ref": ref[m, 1].tolist(), "errors": e.tolist(),
             "rms": float(np.sqrt(np.mean(e ** 2))), "max_abs": float(np.abs(e).max())}
+
+
+def surge_front(np, x, y, d, r, band_spacings=2.0, max_gap=2):
+    """taisph's SurgeFront rule (origin x = 0, the back wall's face; bed at y = 0)."""
+    m = y < band_spacings * d
+    xs = x[m]
+    xs = xs[xs >= 0]
+    if xs.size == 0:
+        return 0.0, 0.0
+    b = np.floor(xs / d).astype(np.int64)
+    occ = np.unique(b)
+    raw = float(xs.max() + r)
+    if occ[0] > max_gap:
+        return 0.0, raw
+    cut = np.nonzero(np.diff(occ) - 1 > max_gap)[0]
+    last = occ[cut[0]] if len(cut) else occ[-1]
+    return float(xs[b == last].max() + r), raw
+
+
+def write_results(out, path, tag):
+    """Write the results JSON and print its one-line summary ("[tag] done: ...")."""
+    with open(os.path.abspath(path), "w") as f:
+        json.dump(out, f, indent=1)
+    eu, es = out["errors_unshifted"], out["errors_shifted"]
+    cpu = f", CPU {out['loop_cpu_s']:.1f} s" if out.get("loop_cpu_s") is not None else ""
+    print(f"[{tag}] done: {out['steps']} steps to t={out['t_final']:.4f}, loop {out['loop_wall_s']:.1f} s (raw "
+          f"{out['loop_wall_raw_s']:.1f}){cpu}, {out['us_per_particle_step']:.2f} us/fluid-particle-step, peak "
+          f"{out['peak_rss_mib']:.0f} MiB; front error vs M&M 1<=T<=3: unshifted RMS {100 * eu['rms']:.1f}% max "
+          f"{100 * eu['max_abs']:.1f}%, shifted RMS {100 * es['rms']:.1f}% max {100 * es['max_abs']:.1f}% -> "
+          f"{path}", flush=True)

@@ -8,6 +8,7 @@ rows = [("fluid particles", "fluid_particles", "{:,}"), ("total particles", "tot
         ("loop wall (s)", "loop_wall_s", "{:.1f}"), ("raw run wall incl. set-up/compile (s)", "loop_wall_raw_s", "{:.1f}"),
         ("median step (s)", "median_step_wall_s", "{:.3f}"),
         ("wall per simulated s (s)", "wall_per_sim_s", "{:.0f}"),
+        ("loop CPU time (s)", "loop_cpu_s", "{:.1f}"), ("CPU per simulated s (s)", "cpu_per_sim_s", "{:.0f}"),
         ("us per fluid particle-step", "us_per_particle_step", "{:.2f}"),
         ("us per total particle-step", "us_per_total_particle_step", "{:.2f}"),
         ("peak RSS (MiB)", "peak_rss_mib", "{:.0f}")]
@@ -35,3 +36,5 @@ for r in runs:
 if len(runs) == 2:
     print(f"ratio wall per simulated s, {runs[0]['code'].split(' (')[0]} / {runs[1]['code'].split(' (')[0]}: "
           f"{runs[0]['wall_per_sim_s'] / runs[1]['wall_per_sim_s']:.2f}")
+    if all(r.get("cpu_per_sim_s") for r in runs):
+        print(f"ratio CPU time per simulated s: {runs[0]['cpu_per_sim_s'] / runs[1]['cpu_per_sim_s']:.2f}")

@@ -27,7 +27,7 @@ import sys
 import tempfile
 import time
 
-from common import G, MM, base_parser, front_errors
+from common import G, MM, base_parser, front_errors, surge_front, write_results
 
 GLDISPATCH = "/usr/lib/x86_64-linux-gnu/libGLdispatch.so.0"
 DATA = os.path.join(os.path.dirname(sys.executable), "data")
@@ -97,24 +97,6 @@ def scene_dict(n, a, gap_r):
     return scene, info
 
 
-def surge_front(np, x, y, d, r, band_spacings=2.0, max_gap=2):
-    """taisph's SurgeFront rule (origin x = 0, the back wall's face; bed at y = 0)."""
-    m = y < band_spacings * d
-    xs = x[m]
-    xs = xs[xs >= 0]
-    if xs.size == 0:
-        return 0.0, 0.0
-    b = np.floor(xs / d).astype(np.int64)
-    occ = np.unique(b)
-    raw = float(xs.max() + r)
-    if occ[0] > max_gap:
-        return 0.0, raw
-    cut = np.nonzero(np.diff(occ) - 1 > max_gap)[0]
-    last = occ[cut[0]] if len(cut) else occ[-1]
-    return float(xs[b == last].max() + r), raw
-
-
-
 def main():
     args = parse()
     reexec_with_env(args.threads)
@@ -146,13 +128,13 @@ def main():
     info["initial_min"] = pos0.min(axis=0).tolist()
     info["initial_max"] = pos0.max(axis=0).tolist()
 
-    rec = {"t": [], "dt": [], "front": [], "front_raw": [], "wall": [], "iters": []}
+    rec = {"t": [], "dt": [], "front": [], "front_raw": [], "wall": [], "cpu": [], "iters": []}
     cb_time = [0.0]
     state = {"last_print": time.perf_counter()}
     ts = sim.getTimeStep()
 
     def callback():
-        c0 = time.perf_counter()
+        c0, p0 = time.perf_counter(), time.process_time()
         p = np.asarray(fluid.getFieldBuffer("position")).reshape(-1, 3)[:n_fluid]
         fr, raw = surge_front(np, p[:, 0], p[:, 1], d, r)
         rec["t"].append(float(tm.getTime()))
@@ -166,6 +148,7 @@ def main():
         if not np.all(np.isfinite(p[::97])):
             raise RuntimeError("non-finite positions")
         rec["wall"].append(c0)
+        rec["cpu"].append(p0)
         c1 = time.perf_counter()
         cb_time[0] += c1 - c0
         if c1 - state["last_print"] > 30:
@@ -174,7 +157,7 @@ def main():
                   flush=True)
 
     base.setTimeStepCB(callback)
-    t_run0 = time.perf_counter()
+    t_run0, p_run0 = time.perf_counter(), time.process_time()
     error = None
     try:
         base.runSimulation()
@@ -195,6 +178,8 @@ def main():
     steps = len(t)
     med = float(np.median(step_wall))
     loop = float(step_wall[1:].sum() + med)   # the first step carries the boundary (volume-map) set-up
+    step_cpu = np.diff(np.array([p_run0] + rec["cpu"]))
+    cpu_loop = float(step_cpu[1:].sum() + np.median(step_cpu))
     TS = math.sqrt(2 * G / a)
     T, Z = t * TS, front / a
     out = {
@@ -205,6 +190,7 @@ def main():
         "median_step_wall_s": med, "loop_wall_s": loop, "loop_wall_raw_s": t_run1 - t_run0,
         "callback_wall_s": cb_time[0],
         "wall_per_sim_s": loop / float(t[-1]),
+        "loop_cpu_s": cpu_loop, "cpu_per_sim_s": cpu_loop / float(t[-1]),
         "us_per_particle_step": 1e6 * loop / (steps * n_fluid),
         "peak_rss_mib": maxrss_kib / 1024.0,
         "errors_unshifted": front_errors(np, T, Z, ref, 0.0),
@@ -215,13 +201,7 @@ def main():
         "series": {"t": rec["t"], "dt": rec["dt"], "front": rec["front"], "front_raw": rec["front_raw"],
                    "iters": rec["iters"], "step_wall": step_wall.tolist()},
     }
-    with open(os.path.abspath(args.out), "w") as f:
-        json.dump(out, f, indent=1)
-    eu, es = out["errors_unshifted"], out["errors_shifted"]
-    print(f"[dfsph] done: {steps} steps to t={t[-1]:.4f}, loop {loop:.1f} s (raw {t_run1 - t_run0:.1f}), "
-          f"{out['us_per_particle_step']:.2f} us/particle-step, peak {out['peak_rss_mib']:.0f} MiB; front error "
-          f"vs M&M 1<=T<=3: unshifted RMS {100 * eu['rms']:.1f}% max {100 * eu['max_abs']:.1f}%, shifted "
-          f"RMS {100 * es['rms']:.1f}% max {100 * es['max_abs']:.1f}% -> {args.out}", flush=True)
+    write_results(out, args.out, "dfsph")
 
 
 if __name__ == "__main__":

@@ -1,25 +1,25 @@
 #!/usr/bin/env python3
-"""3D dam break with taisph (Taichi projection ISPH), outputs matching dfsph_dam_break.py.
+"""Dam break with taisph (Taichi projection ISPH), outputs matching dfsph_dam_break.py and pysph_dam_break.py.
 
 Scene: taisph.scenes.dam_break(dim=3, a, dx=a/n, t_end) -- column a x a x 2a (width a) against the back wall of
-a tank 4a long, 3a high, a wide; n x n x 2n fluid particles plus the wall particles. The front is taisph's own
+a tank 4a long, 3a high, a wide; n x n x 2n fluid particles plus the wall particles. With --dim 2: the column
+a x 2a in a tank 4a long and 3a high, n x 2n fluid particles (beside PySPH's 2D dam break). The front is taisph's own
 SurgeFront gauge "front" (x from the back wall). Loop wall time: the sum of the per-step "wall_step" with the
 first step (which carries ~10 s of kernel compilation) counted at the median step's cost.
 
 Usage (one thread):
   TI_SKIP_VERSION_CHECK=ON .venv/bin/python taisph_dam_break.py \
       --n 34 --threads 1 --out taisph_n34.json [--t-end 0.26] [--run-file taisph_n34.h5] [--max-steps K]
-      [--preconditioner multilevel] [--cg-tol 1e-4]
+      [--preconditioner multilevel] [--cg-tol 1e-4] [--dim 2 --a 1.0 --n 50 --t-end 0.677]
 """
 import argparse
-import json
 import math
 import os
 import resource
 import sys
 import time
 
-from common import G, MM, base_parser, front_errors
+from common import G, MM, base_parser, front_errors, write_results
 
 def parse():
     p = base_parser(__doc__, 'taisph.json')
@@ -28,6 +28,7 @@ def parse():
     p.add_argument("--preconditioner", choices=("jacobi", "multilevel"), default="jacobi",
                    help="Numerics.cg_preconditioner (default jacobi, taisph's default)")
     p.add_argument("--cg-tol", type=float, default=1e-6, help="Numerics.cg_tol (default 1e-6, taisph's default)")
+    p.add_argument("--dim", type=int, choices=(2, 3), default=3, help="2 or 3 (default 3)")
     return p.parse_args()
 
 
@@ -47,14 +48,24 @@ def main():
     backend = taisph.init(arch="cpu", threads=args.threads, quiet=True)
     a, n = args.a, args.n
     dx = a / n
-    scene = taisph.scenes.dam_break(dim=3, a=a, dx=dx, t_end=args.t_end, cg_preconditioner=args.preconditioner,
+    scene = taisph.scenes.dam_break(dim=args.dim, a=a, dx=dx, t_end=args.t_end, cg_preconditioner=args.preconditioner,
                                     cg_tol=args.cg_tol)
     t0 = time.perf_counter()
     sim = taisph.Simulation(scene)
     t1 = time.perf_counter()
     n_fluid, n_total = int(sim.data.n_fluid), int(sim.n)
-    print(f"[taisph] {taisph.__file__}: n={n} dx={dx:.6g} m, fluid {n_fluid} (expected {n * n * 2 * n}), "
+    print(f"[taisph] {taisph.__file__}: n={n} dx={dx:.6g} m, fluid {n_fluid} (expected {n ** (args.dim - 1) * 2 * n}), "
           f"total {n_total}, threads {args.threads}, backend {backend}, set-up {t1 - t0:.1f} s", flush=True)
+    step_cpu = []          # process CPU time of each step (all threads): less sensitive to a shared machine
+    plain_step = sim.step
+
+    def timed_step(*a, **kw):
+        c0 = time.process_time()
+        stats = plain_step(*a, **kw)
+        step_cpu.append(time.process_time() - c0)
+        return stats
+
+    sim.step = timed_step
     error = None
     try:
         sim.run(out=run_file, max_steps=args.max_steps, progress=True)
@@ -72,11 +83,12 @@ def main():
     steps = len(wall)
     med = float(np.median(wall))
     loop = float(wall[1:].sum() + med)
+    cpu_loop = float(sum(step_cpu[1:]) + np.median(step_cpu))
     TS = math.sqrt(2 * G / a)
     T, Z = t * TS, front / a
     out = {
         "code": f"taisph {getattr(taisph, '__version__', '?')} ({taisph.__file__})",
-        "setup": {"n": n, "a": a, "dx": dx, "t_end": args.t_end, "h": float(sim.h),
+        "setup": {"n": n, "dim": args.dim, "a": a, "dx": dx, "t_end": args.t_end, "h": float(sim.h),
                   "variant": scene.numerics.variant, "wall_layers": int(scene.wall_layers),
                   "tank": [list(scene.tank.lo), list(scene.tank.hi)], "backend": str(backend),
                   "numerics": {k: (v if isinstance(v, (int, float, str, bool, type(None))) else str(v))
@@ -86,6 +98,7 @@ def main():
         "init_wall_s": t1 - t0, "first_step_wall_s": float(wall[0]), "median_step_wall_s": med,
         "loop_wall_s": loop, "loop_wall_raw_s": t2 - t1,
         "wall_per_sim_s": loop / float(t[-1]),
+        "loop_cpu_s": cpu_loop, "cpu_per_sim_s": cpu_loop / float(t[-1]),
         "us_per_particle_step": 1e6 * loop / (steps * n_fluid),
         "us_per_total_particle_step": 1e6 * loop / (steps * n_total),
         "peak_rss_mib": maxrss_kib / 1024.0,
@@ -95,14 +108,7 @@ def main():
         "series": {"t": t.tolist(), "front": front.tolist(), "dt": st.get("dt", np.zeros(0)).tolist(),
                    "cg_iters": st.get("cg_iters", np.zeros(0)).tolist(), "step_wall": wall.tolist()},
     }
-    with open(out_json, "w") as f:
-        json.dump(out, f, indent=1)
-    eu, es = out["errors_unshifted"], out["errors_shifted"]
-    print(f"[taisph] done: {steps} steps to t={t[-1]:.4f}, loop {loop:.1f} s (raw {t2 - t1:.1f}), "
-          f"{out['us_per_particle_step']:.2f} us/fluid-particle-step, {out['us_per_total_particle_step']:.2f} "
-          f"us/particle-step, peak {out['peak_rss_mib']:.0f} MiB; front error vs M&M 1<=T<=3: unshifted RMS "
-          f"{100 * eu['rms']:.1f}% max {100 * eu['max_abs']:.1f}%, shifted RMS {100 * es['rms']:.1f}% max "
-          f"{100 * es['max_abs']:.1f}% -> {out_json}", flush=True)
+    write_results(out, out_json, "taisph")
 
 
 if __name__ == "__main__":
