@@ -275,10 +275,12 @@ class PressureSolver:
 
     @ti.func
     def pair_coefficient(self, i, j, x_ij):
-        """c_ij >= 0 of Eq. (19), symmetric in i and j (see the module docstring); also returns 1 on fallback."""
+        """c_ij >= 0 of Eq. (19), symmetric in i and j (see the module docstring); also returns 1 on fallback,
+        and the plain kernel gradient grad_i W_ij (zero for coincident particles), which the divergence reuses."""
         r2 = x_ij.dot(x_ij)
         c = 0.0
         fallback = 0
+        g = ti.Vector.zero(float, self.dim)
         if r2 > EPS_R * EPS_R:
             r = ti.sqrt(r2)
             g = dwdr_cubic(r, self.h_inv, self.a_d) / r * x_ij
@@ -290,7 +292,7 @@ class PressureSolver:
                 else:
                     fallback = 1
             c = -self.mass * 8.0 / (self.rho_eff(i) + self.rho_eff(j)) ** 2 * s / (r2 + self.eta2)
-        return c, fallback
+        return c, fallback, g
 
     @ti.kernel
     def assemble(self, pairs: ti.template(), dt: float):
@@ -315,7 +317,7 @@ class PressureSolver:
                 j = pairs.j[k]
                 wall_j = self.pt.kind[j] != Kind.FLUID
                 x_ij = xi - self.pt.x[j]
-                c, fb = self.pair_coefficient(i, j, x_ij)
+                c, fb, g_w = self.pair_coefficient(i, j, x_ij)
                 if ti.static(self.extrapolated):
                     if wall_i and wall_j:
                         c = 0.0
@@ -333,7 +335,7 @@ class PressureSolver:
                 if fb:
                     ti.atomic_add(self.fallbacks[None], 1)
                 if ti.static(self.mixed or self.split):
-                    g = grad_w_cubic(x_ij, self.h_inv, self.a_d)
+                    g = g_w   # grad_i W_ij, as grad_w_cubic gives it
                     if ti.static(self.corrected):
                         g = self.pt.L[i] @ g
                     vj = self.pt.v[j]
