@@ -51,9 +51,10 @@ def _bench(args):
     from .backend import init
     from .bench import main
 
-    init(arch=args.arch, fp64={"auto": None, "f64": True, "f32": False}[args.precision], quiet=args.json)
+    init(arch=args.arch, fp64={"auto": None, "f64": True, "f32": False}[args.precision], quiet=args.json,
+         profile=args.profile)
     main(sizes=args.sizes, steps=args.steps, as_json=args.json, preconditioners=args.preconditioner,
-         neighbour_lists=args.neighbour_list)
+         neighbour_lists=args.neighbour_list, profile=args.profile)
     return 0
 
 
@@ -107,6 +108,9 @@ def main(argv=None) -> int:
                    help="neighbour lists to time (Numerics.neighbour_list), each with every size and preconditioner")
     b.add_argument("--arch", choices=("auto", "cpu", "cuda"), default="auto")
     b.add_argument("--precision", choices=("auto", "f64", "f32"), default="auto")
+    b.add_argument("--profile", action="store_true",
+                   help="Taichi's kernel profiler over each case's timed steps: a table of time per kernel "
+                        "(on stderr with --json); the profiler's timers add a little to every figure")
     b.set_defaults(func=_bench)
     rd = sub.add_parser("render", help="PNG pictures of a run file's snapshot (needs pyvista, off screen)")
     rd.add_argument("run_file", metavar="RUN.h5")

@@ -60,8 +60,9 @@ def _parse_bool(text: str, name: str) -> bool:
 
 
 def init(arch: str = "auto", fp64: bool | None = None, *, threads: int | None = None,
-         quiet: bool = False) -> Backend:
-    """Initialise Taichi once and return the `Backend` chosen.
+         quiet: bool = False, profile: bool = False) -> Backend:
+    """Initialise Taichi once and return the `Backend` chosen. `profile=True` switches on Taichi's kernel
+    profiler (time per kernel launch, `taichi.profiler.print_kernel_profiler_info`); it costs a timer call a launch.
 
     Calling it again with the same resolved choice returns the current backend; asking for a different one
     after fields exist would invalidate them, so it raises instead of re-initialising silently.
@@ -97,6 +98,8 @@ def init(arch: str = "auto", fp64: bool | None = None, *, threads: int | None = 
                   enable_fallback=False, log_level=ti.WARN)
     if threads is not None and arch == "cpu":
         kwargs["cpu_max_num_threads"] = threads
+    if profile:
+        kwargs["kernel_profiler"] = True
     cache = os.environ.get("TAISPH_KERNEL_CACHE")
     kwargs["offline_cache"] = bool(cache)
     if cache:

@@ -2,6 +2,7 @@
 per second, CG iterations, and a CG iteration's time against the time to stream its bytes through memory.
 
     python -m taisph bench [--json] [--sizes 50000 231000] [--steps 10] [--preconditioner jacobi multilevel]
+                           [--profile]
 """
 from __future__ import annotations
 
@@ -96,7 +97,7 @@ def resident_mb() -> float:
 
 
 def run_case(n_target: int, steps: int, warmup: int = 2, preconditioner: str = "jacobi",
-             neighbour_list: str = "verlet") -> dict:
+             neighbour_list: str = "verlet", profile: bool = False) -> dict:
     from .simulation import Simulation
 
     backend = ensure_init()
@@ -105,7 +106,18 @@ def run_case(n_target: int, steps: int, warmup: int = 2, preconditioner: str = "
     sim = Simulation(sc)
     for _ in range(warmup):  # compile every kernel
         sim.step()
+    import taichi as ti
+    if profile:
+        ti.profiler.clear_kernel_profiler_info()
     rows = [sim.step() for _ in range(steps)]
+    if profile:
+        ti.sync()
+        stdout, sys.stdout = sys.stdout, sys.stderr   # Taichi prints its table on stdout: keep JSON clean
+        try:
+            print(f"kernel profile over {steps} steps of {sim.n:,} particles ({preconditioner}, {neighbour_list}):")
+            ti.profiler.print_kernel_profiler_info("count")
+        finally:
+            sys.stdout = stdout
     wall = sum(r["wall_step"] for r in rows)
     ppe = sim.ppe
     k = 10
@@ -117,7 +129,6 @@ def run_case(n_target: int, steps: int, warmup: int = 2, preconditioner: str = "
         if ml is not None:
             ml.apply(ppe.r, ppe.z)
         ppe._direction(0.0)
-    import taichi as ti
     ti.sync()
     t_iter = (time.perf_counter() - t0) / k
     fb = FLOAT_BYTES[backend.precision]
@@ -144,12 +155,12 @@ def run_case(n_target: int, steps: int, warmup: int = 2, preconditioner: str = "
 
 
 def main(sizes=(50_000, 231_000), steps: int = 10, as_json: bool = False,
-         preconditioners=("jacobi",), neighbour_lists=("verlet",)) -> list[dict]:
+         preconditioners=("jacobi",), neighbour_lists=("verlet",), profile: bool = False) -> list[dict]:
     backend = ensure_init()
     bw = memory_copy_bandwidth()
     out = []
     for n, pc, nl in [(n, pc, nl) for n in sizes for pc in preconditioners for nl in neighbour_lists]:
-        r = run_case(int(n), steps, preconditioner=pc, neighbour_list=nl)
+        r = run_case(int(n), steps, preconditioner=pc, neighbour_list=nl, profile=profile)
         r["copy_bandwidth_gb_s"] = bw / 1e9
         r["cg_iter_vs_stream"] = r["cg_iter_ms"] / 1e3 / (r["cg_iter_bytes"] / bw)
         r["machine"] = f"{platform.machine()} {platform.processor() or ''} {platform.node()}".strip()

@@ -129,3 +129,27 @@ def test_memory_breakdown_counts_every_particle_field(backend):
     direct = memory_breakdown(Simulation(scenes.hydrostatic(dim=2, dx=0.08, t_end=1.0, neighbour_list="direct")))
     assert direct["candidate_list"] == 0 and direct["pair_list"] == pytest.approx(per["pair_list"])
     assert direct["total"] == pytest.approx(per["total"] - per["candidate_list"])
+
+
+@pytest.mark.slow  # one 3D benchmark process (kernel compilation dominates), about a minute on 2 cores
+def test_bench_profile_lists_the_step_kernels_on_stderr_and_keeps_stdout_json():
+    """`python -m taisph bench --profile --json`: Taichi's kernel table for the timed steps goes to stderr, naming
+    the CG matvec, the assembly and the cell walk with their launch counts; stdout keeps one JSON object a case."""
+    cmd = [sys.executable, "-m", "taisph", "bench", "--json", "--profile", "--sizes", "3000", "--steps", "2",
+           "--arch", "cpu"]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600,
+                         env=dict(os.environ, TI_SKIP_VERSION_CHECK="ON"))
+    assert res.returncode == 0, res.stderr[-2000:]
+    rows = [json.loads(line) for line in res.stdout.splitlines() if line.startswith("{")]
+    assert len(rows) == 1 and rows[0]["steps"] == 2
+    assert "kernel profile over 2 steps" in res.stderr
+    table = {line.split("]")[-1].strip(): line for line in res.stderr.splitlines() if "x |" in line}
+    names = " ".join(table)
+    for kernel in ("_matvec_dot", "assemble", "_cells_pass", "correction"):
+        assert kernel in names, (kernel, names[:500])
+    # every CG iteration launches the matvec once: the table covers the two timed steps exactly (not the
+    # warm-up, not the bench's own CG-iteration timing after them)
+    matvec = next(line for name, line in table.items() if name.startswith("_matvec_dot") and "range_for" in name)
+    launches = int(matvec.split("x |")[0].split()[-1])
+    assert launches == round(2 * rows[0]["cg_iters_mean"]) > 0, (launches, rows[0]["cg_iters_mean"])
+    assert "kernel profile" not in res.stdout
