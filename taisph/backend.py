@@ -100,15 +100,57 @@ def init(arch: str = "auto", fp64: bool | None = None, *, threads: int | None = 
         kwargs["cpu_max_num_threads"] = threads
     if profile:
         kwargs["kernel_profiler"] = True
+    # Taichi's control-flow-graph optimisation pass holds about 250 MiB while it compiles the cell walks (their
+    # 27 unrolled cells) and the probes, memory glibc then keeps: with it off the first step's peak is that much
+    # lower, compiling takes about half the time, and the kernels run as fast, with results that differ at
+    # round-off only (docs/performance.md, "Memory, 2026-12-20").
+    kwargs["cfg_optimization"] = False
     cache = os.environ.get("TAISPH_KERNEL_CACHE")
     kwargs["offline_cache"] = bool(cache)
     if cache:
         kwargs["offline_cache_file_path"] = cache
+    _limit_malloc_arenas()
     ti.init(**kwargs)
     _current = chosen
     if not quiet:
         print(f"[taisph] backend {chosen.arch}, precision {chosen.precision}", file=sys.stderr)
     return chosen
+
+
+def _libc():
+    """glibc through ctypes on Linux (None elsewhere, or where it cannot be loaded)."""
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        import ctypes
+        return ctypes.CDLL("libc.so.6")
+    except OSError:
+        return None
+
+
+def _limit_malloc_arenas():
+    """glibc gives each thread that allocates an arena of its own; Taichi's compile threads leave theirs full of
+    freed LLVM memory that no other thread reuses. One arena keeps it in one place (92 MiB less peak at 229k
+    particles, measured). TAISPH_MALLOC_ARENAS sets the number; 0 leaves glibc's default."""
+    text = os.environ.get("TAISPH_MALLOC_ARENAS", "1")
+    try:
+        n = int(text)
+    except ValueError:
+        raise ValueError(f"TAISPH_MALLOC_ARENAS={text!r} must be a whole number of malloc arenas (0: glibc's "
+                         f"default)") from None
+    if n < 0:
+        raise ValueError(f"TAISPH_MALLOC_ARENAS={n} must be 0 (glibc's default) or a positive number of arenas")
+    lib = _libc()
+    if n > 0 and lib is not None:
+        lib.mallopt(-8, n)   # M_ARENA_MAX
+
+
+def release_free_memory():
+    """Give the heap pages glibc keeps after frees (kernel compilation's, the set-up's temporaries) back to the
+    operating system. Resident memory only: nothing allocated is touched."""
+    lib = _libc()
+    if lib is not None:
+        lib.malloc_trim(0)
 
 
 def current() -> Backend:

@@ -20,7 +20,7 @@ import time as _time
 import numpy as np
 import taichi as ti
 
-from .backend import ensure_init
+from .backend import ensure_init, release_free_memory
 from .errors import NonFiniteError, PressureSolveError, RunawayError, SimulationError, TimeStepCollapseError
 from .geometry import build_particles, neighbours_per_particle
 from .grid import CellGrid, PairList
@@ -167,6 +167,8 @@ class Simulation:
         self._dt_last = 0.0  # the last step's dt: 0 until a step has been solved (no p^{n-1} to extrapolate from)
         self.samples = {"probes": np.zeros(0), "wet": np.zeros(0), "gauges": np.zeros(0), "forces": np.zeros(0)}
         self.last_stats: dict = {}
+        self._first_step = True
+        release_free_memory()  # the set-up's numpy temporaries and the compile garbage of the sizing kernels
 
     def _pair_capacities(self) -> tuple[int, int]:
         """Entries to preallocate for the candidate list (within 2h + skin) and the pair list (within 2h):
@@ -311,6 +313,9 @@ class Simulation:
         self.t = t + dt
         self.step_count = k
         self._dt_last = dt
+        if self._first_step:
+            self._first_step = False
+            release_free_memory()  # the first step compiled the step's kernels
         self.last_stats = dict(
             step=k, t=self.t, dt=dt, cg_iters=info.iterations, cg_residual=info.residual,
             n_unknown=info.unknowns, max_speed=self._u_max, L_fallbacks=l_fallbacks,

@@ -34,7 +34,11 @@ def test_environment_chooses_arch_and_precision_and_says_so():
 
 
 @pytest.mark.parametrize("env,match", [({"TAISPH_ARCH": "tpu"}, "arch='tpu' is not known"),
-                                       ({"TAISPH_ARCH": "cpu", "TAISPH_FP64": "maybe"}, "TAISPH_FP64='maybe'")])
+                                       ({"TAISPH_ARCH": "cpu", "TAISPH_FP64": "maybe"}, "TAISPH_FP64='maybe'"),
+                                       ({"TAISPH_ARCH": "cpu", "TAISPH_MALLOC_ARENAS": "many"},
+                                        "TAISPH_MALLOC_ARENAS='many' must be a whole number"),
+                                       ({"TAISPH_ARCH": "cpu", "TAISPH_MALLOC_ARENAS": "-1"},
+                                        "TAISPH_MALLOC_ARENAS=-1 must be 0")])
 def test_bad_backend_choice_is_a_clear_error(env, match):
     out = init_in_subprocess(env)
     assert out.returncode != 0 and match in out.stderr
