@@ -1,10 +1,7 @@
 """The plate_impact scene (Sec. 3.2 of Zheng et al. 2014): geometry, sensors, symmetry, bad input, the dry
-plate, and demos/plate_impact.py --quick end to end."""
+plate, the demo's failure report (demos/plate_impact.py --quick end to end: test_demo_plate_impact.py)."""
 import json
 import math
-import os
-import subprocess
-import sys
 import warnings
 from pathlib import Path
 
@@ -194,41 +191,6 @@ def test_demo_reports_a_failed_variant_and_exits_non_zero_when_none_is_left(tmp_
     text = (tmp_path / "summary.md").read_text()
     assert "Failed runs" in text and "ParticleEscapeError: a particle left the domain at step 760, t = 3.947 s" in text
     assert set(json.loads((tmp_path / "summary.json").read_text())["failed"]) == {"corrected", "standard"}
-
-
-def test_quick_demo_writes_every_output(tmp_path):
-    pytest.importorskip("matplotlib", reason="the demo's figures need matplotlib: pip install -e '.[render]'")
-    out = tmp_path / "pi"
-    cmd = [sys.executable, str(ROOT / "demos" / "plate_impact.py"), "--quick", "--out", str(out)]
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
-    assert res.returncode == 0, res.stderr[-3000:]
-    for v in ("corrected", "standard"):
-        assert (out / f"{v}.h5").stat().st_size > 0
-        assert list((out / "vtk" / v).glob("*.pvd")) and list((out / "vtk" / v).glob("*.vtp"))
-    for fig in ("fig4_series.png", "fig7_isolines.png", "fig8_significant.png"):
-        assert (out / fig).stat().st_size > 10_000
-    summary = json.loads((out / "summary.json").read_text())
-    assert "Significant peak pressure" in (out / "summary.md").read_text()
-    import taisph
-    for v in ("corrected", "standard"):
-        c = summary["costs"][v]
-        run = taisph.read_run(out / f"{v}.h5")
-        assert c["particles"] == len(run.final["kind"]) > 5_000 and c["steps"] > 100 and c["particle_steps_per_s"] > 0
-        assert run.attrs["status"] == "complete"
-        for name, series in run.probes.items():
-            assert np.all(np.isfinite(series)), name
-        assert np.all(np.isfinite(run.forces["uplift_z"]))
-        s = summary["summaries"][v]
-        assert len(s["sensors"]) == 15
-        # the plate is 1.2 m from the paddle, so the run holds one whole impact of the full-height wave
-        assert s["windows"] >= 1 and np.isfinite(s["uplift_significant"]) and s["uplift_significant"] > 0
-        assert any(np.isfinite(e["sensor"]["significant"]) for e in s["sensors"].values())
-    assert "nan" not in (out / "summary.md").read_text()   # a missing figure reads '-'
-    pics = sorted((out / "renders").glob("*.png")) if (out / "renders").exists() else []
-    how = summary["renders"].get("how", "")
-    if how.startswith("skipped"):
-        pytest.skip(f"renders: {how}")
-    assert len(pics) == 12, pics   # 3 times x 2 fields x 2 views
 
 
 # -- the physical checks of issue 5 on the 2D strip (slow: about three minutes, and ten for the period) ---------
