@@ -10,6 +10,7 @@ Taichi's on-disk kernel cache is off (taisph writes no file outside the run dire
 """
 from __future__ import annotations
 
+import functools
 import os
 import sys
 from dataclasses import dataclass
@@ -117,8 +118,9 @@ def init(arch: str = "auto", fp64: bool | None = None, *, threads: int | None = 
     return chosen
 
 
+@functools.lru_cache(maxsize=1)
 def _libc():
-    """glibc through ctypes on Linux (None elsewhere, or where it cannot be loaded)."""
+    """glibc through ctypes on Linux (None elsewhere, or where it cannot be loaded), loaded once."""
     if not sys.platform.startswith("linux"):
         return None
     try:

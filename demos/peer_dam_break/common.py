@@ -51,6 +51,13 @@ def surge_front(np, x, y, d, r, band_spacings=2.0, max_gap=2):
     return float(xs[b == last].max() + r), raw
 
 
+def loop_total(np, per_step):
+    """A stepping loop's total from per-step times, the first step (which carries compilation or set-up) counted
+    at the median step's cost."""
+    per_step = np.asarray(per_step, float)
+    return float(per_step[1:].sum() + np.median(per_step))
+
+
 def write_results(out, path, tag):
     """Write the results JSON and print its one-line summary ("[tag] done: ...")."""
     with open(os.path.abspath(path), "w") as f:

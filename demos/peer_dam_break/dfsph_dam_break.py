@@ -27,7 +27,7 @@ import sys
 import tempfile
 import time
 
-from common import G, MM, base_parser, front_errors, surge_front, write_results
+from common import G, MM, base_parser, front_errors, loop_total, surge_front, write_results
 
 GLDISPATCH = "/usr/lib/x86_64-linux-gnu/libGLdispatch.so.0"
 DATA = os.path.join(os.path.dirname(sys.executable), "data")
@@ -177,9 +177,8 @@ def main():
     step_wall = np.diff(marks)       # callback c0 to next c0: step + previous callback
     steps = len(t)
     med = float(np.median(step_wall))
-    loop = float(step_wall[1:].sum() + med)   # the first step carries the boundary (volume-map) set-up
-    step_cpu = np.diff(np.array([p_run0] + rec["cpu"]))
-    cpu_loop = float(step_cpu[1:].sum() + np.median(step_cpu))
+    loop = loop_total(np, step_wall)   # the first step carries the boundary (volume-map) set-up
+    cpu_loop = loop_total(np, np.diff(np.array([p_run0] + rec["cpu"])))
     TS = math.sqrt(2 * G / a)
     T, Z = t * TS, front / a
     out = {

@@ -25,7 +25,7 @@ import sys
 import tempfile
 import time
 
-from common import G, MM, base_parser, front_errors, surge_front, write_results
+from common import G, MM, base_parser, front_errors, loop_total, surge_front, write_results
 
 
 def parse():
@@ -83,16 +83,15 @@ def main():
     maxrss_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     fluid = next(pa for pa in app.particles if pa.name == "fluid")
     wall_pa = next(pa for pa in app.particles if pa.name == "boundary")
-    n_fluid, n_total = int(fluid.get_number_of_particles()), int(fluid.get_number_of_particles()
-                                                                 + wall_pa.get_number_of_particles())
-    a_eff = (round(1.0 / dx) + 1) * dx
+    n_fluid = int(fluid.get_number_of_particles())
+    n_total = n_fluid + int(wall_pa.get_number_of_particles())
+    a_eff = (args.n + 1) * dx   # the column's n + 1 particles across
     t, front = np.array(rec["t"]), np.array(rec["front"])
     step_wall = np.diff(np.array([t_run0] + rec["wall"]))
     steps = len(t)
     med = float(np.median(step_wall))
-    loop = float(step_wall[1:].sum() + med)
-    step_cpu = np.diff(np.array([p_run0] + rec["cpu"]))
-    cpu_loop = float(step_cpu[1:].sum() + np.median(step_cpu))
+    loop = loop_total(np, step_wall)
+    cpu_loop = loop_total(np, np.diff(np.array([p_run0] + rec["cpu"])))
     T, Z = t * math.sqrt(2 * G / a_eff), front / a_eff
     out = {
         "code": f"PySPH {args.scheme} (pysph {__import__('pysph').__version__})",

@@ -19,7 +19,7 @@ import resource
 import sys
 import time
 
-from common import G, MM, base_parser, front_errors, write_results
+from common import G, MM, base_parser, front_errors, loop_total, write_results
 
 def parse():
     p = base_parser(__doc__, 'taisph.json')
@@ -82,8 +82,8 @@ def main():
     wall = st["wall_step"].astype(float)
     steps = len(wall)
     med = float(np.median(wall))
-    loop = float(wall[1:].sum() + med)
-    cpu_loop = float(sum(step_cpu[1:]) + np.median(step_cpu))
+    loop = loop_total(np, wall)
+    cpu_loop = loop_total(np, step_cpu)
     TS = math.sqrt(2 * G / a)
     T, Z = t * TS, front / a
     out = {
