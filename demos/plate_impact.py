@@ -4,6 +4,7 @@
     python demos/plate_impact.py --quick          # dx = 10 cm, half width, plate 1.2 m out, to 5.2 s: every output
     python demos/plate_impact.py --paper          # the paper's dx = 5 cm, 40 s (hours on a CPU; use a GPU)
     python demos/plate_impact.py --dx 0.05 --t-end 14 --symmetry --variants corrected --out runs/pi
+    python demos/plate_impact.py --dx 0.05 --preconditioner multilevel --threads 1   # one thread, fewer CG iterations
 
 H = 0.125 m, T = 1.4 s in 0.8 m of water; a 0.75 m square plate 0.3 H above still water, its leading edge 3.0 m
 from the paddle, 25 sensors under it (scenes.plate_impact). Each variant (standard and corrected ISPH by
@@ -56,12 +57,18 @@ def parse(argv=None):
                     "the paddle (not 3.0), one ramp period, to 5.2 s: every output from "
                     "one analysed impact, fast (one wave: no standard errors, not the paper's geometry)")
     ap.add_argument("--paper", action="store_true", help="the paper's dx = 0.05 m and 40 s")
+    ap.add_argument("--preconditioner", default="jacobi", choices=("jacobi", "multilevel"),
+                    help="the CG preconditioner (Numerics.cg_preconditioner); multilevel took 40 CG iterations a "
+                    "step against Jacobi's 88 at dx = 0.05 m (README)")
+    ap.add_argument("--threads", type=int, default=None, help="CPU threads (default: all)")
     ap.add_argument("--arch", default="auto", choices=("auto", "cpu", "cuda"))
     ap.add_argument("--out", default="runs/plate_impact", help="output directory")
     ap.add_argument("--no-render", action="store_true", help="skip the pyvista renders")
     a = ap.parse_args(argv)
     if a.quick and a.paper:
         ap.error("--quick and --paper exclude each other")
+    if a.threads is not None and a.threads < 1:
+        ap.error(f"--threads {a.threads}: give a positive number of CPU threads, or leave it out for all")
     # --quick: the plate nearer the paddle, so that the full-height wave reaches it at ramp + 1.2 m / c_g = 2.4 s
     # and one whole impact window lies before 5.2 s (from 3.0 m it can take to 6.6 s)
     paper_flume = dict(plate_x=3.0, working_length=3.8)
@@ -84,7 +91,7 @@ def build(a, variant):
         warnings.simplefilter("always")
         scene = scenes.plate_impact(dim=3, dx=a.dx, t_end=a.t_end, width=a.width, symmetry=a.symmetry,
                                     ramp_periods=a.ramp, plate_x=a.plate_x, working_length=a.working_length,
-                                    variant=variant)
+                                    variant=variant, cg_preconditioner=a.preconditioner)
     return scene, [str(w.message) for w in caught]
 
 
@@ -269,12 +276,15 @@ def write_summary(out, a, scene, costs, summaries, warnings_, render_info, files
         osc = np.nanmedian([e["sensor"]["oscillation"] for e in s["sensors"].values()])
         suc = np.nanmedian([e["sensor"]["suction_share"] for e in s["sensors"].values()])
         waves = f"{s['windows']} wave{'' if s['windows'] == 1 else 's'}"
-        lines += [f"- **{label}**: {waves} analysed from {s['t_start']:.1f} s; sensor peaks every "
+        lines += [f"- **{label}**: {waves} analysed from {s['t_start']:.1f} s; plate mean of the sensors' "
+                  f"significant peaks {fmt(s['plate_significant'])} ± {fmt(s['plate_significant_error'])} Pa, "
+                  f"sensors' impulse (median) {fmt(s['sensor_impulse'], '.3g')} ± "
+                  f"{fmt(s['sensor_impulse_error'], '.2g')} Pa s; sensor peaks every "
                   f"{fmt(s['sensor_period'], '.3f')} s (median; T = {s['T']}), uplift every "
                   f"{fmt(s['uplift_period'], '.3f')} s, significant uplift {fmt(s['uplift_significant'], '.4g')} ± "
                   f"{fmt(s['uplift_significant_error'], '.2g')} N, "
                   f"median uplift impulse "
-                  f"{fmt(s['uplift_impulse'], '.3g')} N s per wave"
+                  f"{fmt(s['uplift_impulse'], '.3g')} ± {fmt(s['uplift_impulse_error'], '.2g')} N s per wave"
                   f"{' (on the modelled half of the plate)' if s['half_width'] else ''}; significant peaks "
                   f"{fmt(s['peak_range'][0])}-"
                   f"{fmt(s['peak_range'][1])} Pa (sanity band 300-10,000); onset lags {lags}; median oscillation "
@@ -304,7 +314,7 @@ def main(argv=None):
         ap.error("--variants names no variant")
     out = pathlib.Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    taisph.init(arch=a.arch, quiet=True)
+    taisph.init(arch=a.arch, threads=a.threads, quiet=True)
     for w in built[a.variants[0]][1]:
         print(f"warning: {w}", file=sys.stderr)
     costs, runs, summaries, paths, failed = {}, {}, {}, {}, {}

@@ -101,6 +101,53 @@ def significant_error(peaks, fraction: float = 1 / 3, resamples: int = 2000, see
     return float(np.std(top, ddof=1))
 
 
+def wave_table(found: dict, windows, attr: str = "peak") -> np.ndarray:
+    """[sensor, window] array of the per-wave figure `attr` ("peak", "impulse", ...) of the Impacts in `found`
+    ({name: Impacts}, in its order), all cut with the same `windows`; NaN where a sensor was dry that wave."""
+    windows = np.asarray(windows, float)
+    table = np.full((len(found), len(windows)), np.nan)
+    for i, im in enumerate(found.values()):
+        for a, v in zip(im.window, getattr(im, attr)):
+            k = int(np.argmin(np.abs(windows - a)))
+            if len(windows) and abs(windows[k] - a) < 1e-9 * max(1.0, abs(a)):
+                table[i, k] = v
+    return table
+
+
+def plate_mean_significant(peaks: np.ndarray, fraction: float = 1 / 3) -> float:
+    """Mean over the sensors (rows of a `wave_table` of peaks) of each one's significant peak over its wet
+    waves; a sensor dry in every wave is left out; NaN if all are."""
+    sig = [significant_peak(row[np.isfinite(row)], fraction) for row in np.asarray(peaks, float)]
+    sig = [v for v in sig if math.isfinite(v)]
+    return float(np.mean(sig)) if sig else math.nan
+
+
+def median_of_medians(values: np.ndarray) -> float:
+    """Median over the sensors (rows) of each one's median over its wet waves (columns); NaN if none is wet."""
+    med = [float(np.median(row[np.isfinite(row)])) for row in np.asarray(values, float) if np.isfinite(row).any()]
+    return float(np.median(med)) if med else math.nan
+
+
+def wave_bootstrap_error(table, statistic, resamples: int = 2000, seed: int = 0) -> float:
+    """Bootstrap standard error of `statistic(table)` over the waves: the columns of `table` ([sensor, wave],
+    a `wave_table`) are drawn with replacement, whole, so every sensor keeps the waves it shared with the others
+    and the error of a plate-wide figure holds the sensors' correlation (one crest hits them all; treating
+    them as independent would shrink it by up to the square root of their number). NaN with fewer than two
+    waves."""
+    table = np.asarray(table, float)
+    if table.ndim != 2:
+        raise ValueError(f"table must be [sensor, wave], got shape {table.shape}")
+    if not (isinstance(resamples, int) and resamples >= 2):
+        raise ValueError(f"resamples={resamples!r} must be an integer >= 2, e.g. 2000")
+    n = table.shape[1]
+    if n < 2:
+        return math.nan
+    draws = np.random.default_rng(seed).integers(0, n, size=(resamples, n))
+    values = np.array([statistic(table[:, d]) for d in draws])
+    values = values[np.isfinite(values)]
+    return float(np.std(values, ddof=1)) if len(values) >= 2 else math.nan
+
+
 def impact_windows(t, p, T: float, t_start: float = 0.0, t_stop: float | None = None):
     """Start times of the whole one-period windows in [t_start, t_stop] placed with the series' largest value
     (after t_start) mid-window."""
@@ -206,7 +253,11 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
     onset lags against the phase speed, the significant uplift force (its threshold: the pressure threshold
     times the plate's area) and its median per-wave impulse (N s: chaotic peaks scatter, impulses much less),
     the sensors' median impact duration against the support time 2h/c and, for a full-width run, the largest
-    difference between mirror sensors."""
+    difference between mirror sensors. Plate-wide figures with their bootstrap standard errors over the waves
+    (`wave_bootstrap_error`, the waves drawn whole): `plate_significant` (the mean over the sensors of their
+    significant peaks), `sensor_impulse` (the median over the sensors of their median impulse a wave) and
+    `uplift_impulse_error`. On a half-width run the plate-wide figures are over the modelled sensors, the
+    centre line's counted once."""
     from .scenes import mirror_sensor
     from .waves import LinearWave
 
@@ -255,12 +306,19 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
     all_sig = [e["sensor"]["significant"] for e in sensors.values() if np.isfinite(e["sensor"]["significant"])]
     periods = [e["sensor"]["period"] for e in sensors.values() if np.isfinite(e["sensor"]["period"])]
     durations = [e["sensor"]["duration"] for e in sensors.values() if np.isfinite(e["sensor"]["duration"])]
+    peaks, impulses = wave_table(found, windows, "peak"), wave_table(found, windows, "impulse")
+    up_impulse = wave_table({"uplift": up}, windows, "impulse")
     return dict(T=T, c=wave.c, t_start=t_start, t_end=float(t[-1]), threshold=threshold, windows=len(windows),
                 half_width=half, sensors=sensors, row_lags=lag_rows,
                 sensor_period=float(np.median(periods)) if periods else math.nan,
                 uplift_significant=up.significant, uplift_significant_error=up.significant_error,
                 uplift_period=up.period, uplift_waves=up.n,
                 uplift_impulse=float(np.median(up.impulse)) if up.n else math.nan,
+                uplift_impulse_error=wave_bootstrap_error(up_impulse, median_of_medians),
+                plate_significant=plate_mean_significant(peaks),
+                plate_significant_error=wave_bootstrap_error(peaks, plate_mean_significant),
+                sensor_impulse=median_of_medians(impulses),
+                sensor_impulse_error=wave_bootstrap_error(impulses, median_of_medians),
                 peak_range=(float(min(all_sig)), float(max(all_sig))) if all_sig else (math.nan,) * 2,
                 duration=float(np.median(durations)) if durations else math.nan,
                 support_time=2.0 * scene.numerics.h_factor * scene.dx / wave.c,

@@ -41,6 +41,19 @@ def test_quick_demo_writes_every_output(tmp_path):
         assert s["windows"] >= 1 and np.isfinite(s["uplift_significant"]) and s["uplift_significant"] > 0
         assert any(np.isfinite(e["sensor"]["significant"]) for e in s["sensors"].values())
     assert "nan" not in (out / "summary.md").read_text()   # a missing figure reads '-'
+    # the resolution table from run files (two variants at one dx here: its smoke test, not a convergence)
+    conv = tmp_path / "conv"
+    res = subprocess.run([sys.executable, str(ROOT / "demos" / "plate_convergence.py"), "--runs",
+                          str(out / "corrected.h5"), str(out / "standard.h5"), "--out", str(conv)],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-3000:]
+    table = json.loads((conv / "convergence.json").read_text())
+    assert [r["variant"] for r in table["rows"]] == ["corrected", "standard"]
+    for r, v in zip(table["rows"], ("corrected", "standard")):
+        assert r["plate_significant"] == pytest.approx(summary["summaries"][v]["plate_significant"])
+        assert r["wall_s"] == pytest.approx(summary["costs"][v]["wall_s"])
+    assert set(table["verdict"].values()) == {"too few"}   # one wave: no standard errors
+    assert (conv / "convergence.png").stat().st_size > 10_000 and "nan" not in (conv / "convergence.md").read_text()
     pics = sorted((out / "renders").glob("*.png")) if (out / "renders").exists() else []
     how = summary["renders"].get("how", "")
     if how.startswith("skipped"):

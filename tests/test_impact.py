@@ -4,7 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from taisph.impact import impact_windows, impacts, row_lags, significant_error, significant_peak
+from taisph.impact import (impact_windows, impacts, median_of_medians, plate_mean_significant, row_lags,
+                           significant_error, significant_peak, wave_bootstrap_error, wave_table)
 
 T = 1.4
 
@@ -134,3 +135,47 @@ def test_significant_error_reads_the_scatter_of_the_significant_peak_over_waves(
     assert math.isnan(significant_error([900.0]))
     with pytest.raises(ValueError, match="resamples"):
         significant_error(peaks, resamples=1)
+
+
+def test_wave_table_lines_up_the_sensors_waves_and_marks_dry_ones():
+    """Two sensors cut with the same windows: the table holds each one's per-wave peaks in its window's column,
+    NaN where a sensor stayed under the threshold; the plate-wide statistics skip those."""
+    t, p1 = slam_series([1500.0, 900.0, 1200.0, 700.0])
+    _, p2 = slam_series([800.0, 50.0, 600.0, 1000.0])   # dry in the second wave (50 + the hump < 300 Pa)
+    windows = impact_windows(t, p1, T, t_start=1.0)
+    found = {n: impacts(t, p, T, threshold=300.0, windows=windows) for n, p in (("s1", p1), ("s2", p2))}
+    table = wave_table(found, windows)
+    assert table.shape == (2, 5) and found["s1"].n == 4   # the series runs on a period past the last wave
+    np.testing.assert_array_equal(table[0, :4], found["s1"].peak)
+    assert np.all(np.isnan(table[:, 4])) and np.isnan(table[1, 1])
+    assert np.all(np.isfinite(table[1, [0, 2, 3]]))
+    np.testing.assert_array_equal(table[1, [0, 2, 3]], found["s2"].peak)
+    assert plate_mean_significant(table) == pytest.approx(0.5 * (found["s1"].significant + found["s2"].significant))
+    assert plate_mean_significant(np.full((2, 3), np.nan)) != plate_mean_significant(np.full((2, 3), np.nan))
+    assert median_of_medians(np.array([[1.0, 3.0, np.nan], [np.nan, np.nan, np.nan], [5.0, 7.0, 9.0]])) == 4.5
+
+
+def test_wave_bootstrap_error_follows_the_sensors_correlation():
+    """The plate mean's error over many independent sets of 15 waves, for five sensors that scatter
+    independently and for five that one crest sets alike: drawing the waves whole reads both within the
+    significant peak's own bootstrap accuracy, where the correlated error is about sqrt(5) times the other."""
+    rng = np.random.default_rng(11)
+    sets, n_waves = 150, 15
+    ratios, trues = {}, {}
+    for label in ("independent", "correlated"):
+        if label == "independent":
+            tables = rng.normal(1000.0, 200.0, size=(sets, 5, n_waves))
+        else:
+            tables = np.repeat(rng.normal(1000.0, 200.0, size=(sets, 1, n_waves)), 5, axis=1)
+        true = np.std([plate_mean_significant(tb) for tb in tables], ddof=1)
+        est = np.mean([wave_bootstrap_error(tb, plate_mean_significant, resamples=150, seed=k)
+                       for k, tb in enumerate(tables)])
+        ratios[label], trues[label] = est / true, true
+    assert 0.8 < ratios["independent"] < 1.15 and 0.8 < ratios["correlated"] < 1.15, ratios
+    assert 1.8 < trues["correlated"] / trues["independent"] < 2.7, trues
+    one = np.ones((3, 1))
+    assert math.isnan(wave_bootstrap_error(one, plate_mean_significant))
+    with pytest.raises(ValueError, match="sensor, wave"):
+        wave_bootstrap_error(np.ones(4), plate_mean_significant)
+    with pytest.raises(ValueError, match="resamples"):
+        wave_bootstrap_error(np.ones((2, 4)), plate_mean_significant, resamples=1)

@@ -173,6 +173,19 @@ def test_a_dry_plate_over_still_water_reads_zero_only_with_contact_walls(wall_we
         assert read["s13"] < -100.0
 
 
+@pytest.mark.parametrize("argv, message", [(["--threads", "0"], "positive number of CPU threads"),
+                                           (["--preconditioner", "ilu"], "invalid choice"),
+                                           (["--quick", "--paper"], "exclude each other")])
+def test_demo_refuses_bad_options_before_any_compute(argv, message, capsys):
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("plate_demo", ROOT / "demos" / "plate_impact.py")
+    demo = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(demo)
+    with pytest.raises(SystemExit):
+        demo.parse(argv)
+    assert message in capsys.readouterr().err
+
+
 def test_demo_reports_a_failed_variant_and_exits_non_zero_when_none_is_left(tmp_path, monkeypatch):
     """A variant whose run stops on a SimulationError is named in summary.md with its error; with none left
     the demo exits non-zero instead of drawing empty figures."""

@@ -1,0 +1,69 @@
+"""demos/plate_convergence.py: the changes between resolutions, the verdict and the input checks (the tables
+themselves are made from the quick demo's run files in test_demo_plate_impact.py)."""
+import importlib.util
+import math
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+spec = importlib.util.spec_from_file_location("plate_convergence", ROOT / "demos" / "plate_convergence.py")
+conv = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(conv)
+
+
+def rows(values, errors):
+    """Rows of one figure (every figure of the table the same) at dx 0.1, 0.08, 0.05 m."""
+    out = []
+    for dx, v, e in zip((0.1, 0.08, 0.05), values, errors):
+        r = dict(dx=dx)
+        for key, err, *_ in conv.FIGURES:
+            r[key], r[err] = v, e
+        out.append(r)
+    return out
+
+
+def test_a_figure_that_settles_converges_and_one_that_keeps_growing_does_not():
+    settling = conv.changes(rows([600.0, 700.0, 720.0], [30.0, 30.0, 30.0]))
+    assert settling[0]["plate_significant"]["change"] == pytest.approx(100 / 600)
+    assert settling[1]["plate_significant"]["z"] == pytest.approx(20 / math.hypot(30, 30))
+    assert set(conv.verdicts(settling).values()) == {"converging"}
+    growing = conv.changes(rows([600.0, 700.0, 850.0], [30.0, 30.0, 30.0]))   # last step 3.5 errors
+    assert set(conv.verdicts(growing).values()) == {"not converged"}
+    # within the errors but larger than the step before: not (yet) a trend that settles
+    widening = conv.changes(rows([600.0, 610.0, 650.0], [30.0, 30.0, 30.0]))
+    assert set(conv.verdicts(widening).values()) == {"not converged"}
+    one_wave = conv.changes(rows([600.0, 700.0], [math.nan, math.nan]))
+    assert set(conv.verdicts(one_wave).values()) == {"too few"}
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--dx", "0.07", "0.05"], "must divide the 0.8 m depth"),
+    (["--dx", "0.05"], "at least two resolutions"),
+    (["--runs", "no_such.h5", "other.h5"], "no such run file"),
+    (["--dx", "0.1", "0.05", "--t-end", "0"], "positive time"),
+])
+def test_bad_input_is_refused_before_any_run(argv, message, capsys):
+    with pytest.raises(SystemExit):
+        conv.parse(argv)
+    assert message in capsys.readouterr().err
+
+
+def test_dx_exponent_recovers_a_power_law_and_its_error():
+    """Figures exactly proportional to dx^-0.5 give q = -0.5; the error of q follows the figures' errors
+    (halving them halves it); two resolutions give none."""
+    def law(q, rel):
+        out = []
+        for dx in (0.1, 0.08, 0.0666667, 0.05):
+            v = 100.0 * dx ** q
+            out.append(dict(dx=dx, v=v, e=rel * v))
+        return out
+    q, se = conv.dx_exponent(law(-0.5, 0.05), "v", "e")
+    assert q == pytest.approx(-0.5, abs=1e-12) and se > 0
+    assert conv.dx_exponent(law(-0.5, 0.025), "v", "e")[1] == pytest.approx(se / 2)
+    assert conv.dx_exponent(law(0.0, 0.05), "v", "e")[0] == pytest.approx(0.0, abs=1e-12)
+    # se from the spread of log dx: 1 / sqrt(sum w (x - mean)^2) with w = 1 / 0.05^2
+    x = [math.log(d) for d in (0.1, 0.08, 0.0666667, 0.05)]
+    m = sum(x) / 4
+    assert se == pytest.approx(0.05 / math.sqrt(sum((xi - m) ** 2 for xi in x)))
+    assert all(math.isnan(v) for v in conv.dx_exponent(law(-0.5, 0.05)[:2], "v", "e"))
