@@ -92,12 +92,18 @@ def row_of(path: pathlib.Path) -> dict:
     if side.is_file():
         cost = json.loads(side.read_text())["costs"].get(path.stem, {})
     return dict(file=str(path), variant=scene.numerics.variant, dx=scene.dx, H_over_dx=scene.wave_maker.H / scene.dx, waves=s["windows"],
-                t_end=s["t_end"], particles=cost.get("particles", len(run.final["kind"])),
+                t_end=s["t_end"], particles=cost.get("particles", particles_of(run)),
                 wall_s=cost.get("wall_s", float(np.sum(run.steps["wall_step"]))), status=run.attrs.get("status", "?"),
                 **{k: s[k] for f in FIGURES for k in f[:2]},
                 row_significant=row_means(s), peak_range=s["peak_range"], duration=s["duration"], support_time=s["support_time"],
                 sensor_period=s["sensor_period"], lags=[s["row_lags"][r]["lag"] for r in sorted(s["row_lags"])][1:],
                 expected_lags=[s["row_lags"][r]["expected"] for r in sorted(s["row_lags"])][1:])
+
+
+def particles_of(run) -> int:
+    """The particle count of a run file; one still running (or stopped by an error) has no final state yet,
+    so its first snapshot's."""
+    return len(run.final["kind"]) if run.final else len(run.snapshot(0)["x"])
 
 
 def row_means(summary: dict) -> list[float]:
