@@ -211,7 +211,7 @@ def test_demo_reports_a_failed_variant_and_exits_non_zero_when_none_is_left(tmp_
 # peaks in 0.3-10 kPa, repeating at T within 1 %, onsets lagging row to row by about x / c. The strip is run at
 # dx = 0.04 m to 16 s (seven waves), at a cost the slow suite can carry. Its uplift impulse had settled within 5 %
 # of dx = 0.025 m's before docs/stability.md item 23; over 26 s with the plate contact since then it reads
-# 49.8 ± 3.3 N s/m against 60.1 ± 3.4 at 0.025 m and 48.3 ± 3.2 at 0.05 m (README, Accuracy): not settled.
+# 49.8 ± 3.3 N s/m against 60.1 ± 3.4 at 0.025 m and 48.3 ± 3.2 at 0.05 m (docs/plate_impact.md): not settled.
 
 def strip_summary(tmp_path_factory, t_end):
     """The plate_summary of the 2D strip at dx = 0.04 m run to `t_end` with the scene's defaults."""
@@ -297,7 +297,7 @@ def test_3d_plate_peaks_repeat_at_T_lie_in_the_band_and_twins_agree(plate_3d):
     docs/stability.md item 23 (two threads): 1.396 s, 300.1-1,444 Pa (the lowest sensor 0.04 % inside the
     band), twins a median 14 % apart, 15.7 N s. The onset lags are not tested here: at
     this dx they fall on either side of x/c +- 50 % from run to run (49-86 % early at one thread, 30-47 % at
-    two; README, Accuracy)."""
+    two; docs/plate_impact.md)."""
     from taisph.scenes import mirror_sensor
     sc, s = plate_3d
     assert s["windows"] >= 4
