@@ -15,8 +15,8 @@ VTK and figures under DIR/dx<dx>/). Written under DIR:
     convergence.png         those figures against H/dx, with the wall time beside them
 
 A figure is called **converging** when its last change (the two finest dx) is within two combined standard
-errors and no larger than the change before it; **not converged** otherwise. Beside it, the figure's power of
-dx (`dx_exponent`: v ~ dx^q over all the resolutions): 0 for a figure that does not depend on dx. Peaks read by a kernel-weighted
+errors and, with three or more resolutions, its power of dx (`dx_exponent`: v ~ dx^q over all of them) is
+within two of its errors of 0; **not converged** otherwise. Peaks read by a kernel-weighted
 sensor follow the support time 2h/c where the impact is shorter than it (README, plate impact), so on coarse
 grids expect the impulses to settle before the peaks. 26 s (14 waves analysed) keeps a significant peak's
 error near 10 %; 12 s (four waves) leaves it at 10-35 % and its bootstrap too low (taisph.impact).
@@ -145,18 +145,20 @@ def dx_exponent(rows: list[dict], key: str, err: str) -> tuple[float, float]:
     return float(np.sum(w * (x - xm) * (y - ym)) / sxx), float(1.0 / math.sqrt(sxx))
 
 
-def verdicts(pairs: list[dict]) -> dict:
-    """Per figure 'converging' when its last change is within two combined errors and no larger than the one
-    before; 'not converged' otherwise; 'too few' without two resolutions with errors."""
+def verdicts(pairs: list[dict], rows: list[dict] | None = None) -> dict:
+    """Per figure 'converging' when its last change is within two combined errors and, with three or more
+    resolutions, its power of dx (`dx_exponent`) is within two of its errors of 0: the last step alone is
+    too short to show a trend that the whole range shows (a figure growing as dx^-1/2 with 8 % errors hides
+    each step inside them). 'not converged' otherwise; 'too few' without two resolutions with errors."""
     out = {}
-    for key, *_ in FIGURES:
+    for key, err, *_ in FIGURES:
         if not pairs or not math.isfinite(pairs[-1][key]["z"]):
             out[key] = "too few"
             continue
-        last = pairs[-1][key]
-        settles = abs(last["z"]) <= 2.0
-        if len(pairs) >= 2 and math.isfinite(pairs[-2][key]["change"]):
-            settles = settles and abs(last["change"]) <= abs(pairs[-2][key]["change"])
+        settles = abs(pairs[-1][key]["z"]) <= 2.0
+        q, q_se = dx_exponent(rows or [], key, err)
+        if math.isfinite(q):
+            settles = settles and abs(q) <= 2.0 * q_se
         out[key] = "converging" if settles else "not converged"
     return out
 
@@ -187,8 +189,9 @@ def write(out: pathlib.Path, rows, pairs, verdict, title: str):
     for p in pairs:
         lines.append(f"| {p['fine']:.4g} against {p['coarse']:.4g} m | " + " | ".join(
             f"{fmt(100 * p[k]['change'], '+.0f')} % (z {fmt(p[k]['z'], '+.2f')})" for k, *_ in FIGURES) + " |")
-    lines += ["", "Verdict (the last change within 2 combined standard errors and no larger than the one before) "
-              "and the figure's power of dx (v ~ dx^q, weighted log-log fit, ± from the errors):", ""]
+    lines += ["", "Verdict (converging: the last change within 2 combined standard errors and the power of dx "
+              "within 2 of its errors of 0) and the figure's power of dx (v ~ dx^q, weighted log-log fit, ± from "
+              "the errors):", ""]
     for key, err, label, _ in FIGURES:
         q, q_se = dx_exponent(rows, key, err)
         lines.append(f"- {label}: **{verdict[key]}**; q = {fmt(q, '+.2f')} ± {fmt(q_se, '.2f')}")
@@ -236,7 +239,7 @@ def main(argv=None):
     paths = [pathlib.Path(r) for r in a.runs] if a.runs else [make_run(a, dx, out) for dx in a.dx]
     rows = sorted((row_of(p) for p in paths), key=lambda r: -r["dx"])
     pairs = changes(rows)
-    verdict = verdicts(pairs)
+    verdict = verdicts(pairs, rows)
     each = ", ".join(f"{r['variant']} ISPH at {r['dx']:.4g} m to {r['t_end']:.1f} s ({r['status']})" for r in rows)
     title = f"{len(rows)} runs: {each}."
     write(out, rows, pairs, verdict, title)

@@ -24,17 +24,31 @@ def rows(values, errors):
 
 
 def test_a_figure_that_settles_converges_and_one_that_keeps_growing_does_not():
-    settling = conv.changes(rows([600.0, 700.0, 720.0], [30.0, 30.0, 30.0]))
-    assert settling[0]["plate_significant"]["change"] == pytest.approx(100 / 600)
-    assert settling[1]["plate_significant"]["z"] == pytest.approx(20 / math.hypot(30, 30))
-    assert set(conv.verdicts(settling).values()) == {"converging"}
-    growing = conv.changes(rows([600.0, 700.0, 850.0], [30.0, 30.0, 30.0]))   # last step 3.5 errors
-    assert set(conv.verdicts(growing).values()) == {"not converged"}
-    # within the errors but larger than the step before: not (yet) a trend that settles
-    widening = conv.changes(rows([600.0, 610.0, 650.0], [30.0, 30.0, 30.0]))
-    assert set(conv.verdicts(widening).values()) == {"not converged"}
-    one_wave = conv.changes(rows([600.0, 700.0], [math.nan, math.nan]))
-    assert set(conv.verdicts(one_wave).values()) == {"too few"}
+    settling = rows([700.0, 680.0, 705.0], [30.0, 30.0, 30.0])   # scatter about one value
+    pairs = conv.changes(settling)
+    assert pairs[0]["plate_significant"]["change"] == pytest.approx(-20 / 700)
+    assert pairs[1]["plate_significant"]["z"] == pytest.approx(25 / math.hypot(30, 30))
+    assert set(conv.verdicts(pairs, settling).values()) == {"converging"}
+    growing = rows([600.0, 700.0, 850.0], [30.0, 30.0, 30.0])   # last step 3.5 errors
+    assert set(conv.verdicts(conv.changes(growing), growing).values()) == {"not converged"}
+    one_wave = rows([600.0, 700.0], [math.nan, math.nan])
+    assert set(conv.verdicts(conv.changes(one_wave), one_wave).values()) == {"too few"}
+
+
+def test_a_trend_that_hides_each_step_inside_the_errors_is_not_converged():
+    """dx^-1/2 with 8 % errors at four resolutions: every step (+10-16 %) is within two combined errors, but
+    the power of dx over all four, -0.5 +- 0.16, is not 0."""
+    trend = []
+    for dx in (0.1, 0.08, 0.0666667, 0.05):
+        r = dict(dx=dx)
+        for key, err, *_ in conv.FIGURES:
+            r[key] = 700.0 * (dx / 0.1) ** -0.5
+            r[err] = 0.08 * r[key]
+        trend.append(r)
+    pairs = conv.changes(trend)
+    assert all(abs(p["plate_significant"]["z"]) < 2 for p in pairs)
+    assert set(conv.verdicts(pairs, trend).values()) == {"not converged"}
+    assert set(conv.verdicts(pairs).values()) == {"converging"}   # the last step alone cannot tell
 
 
 @pytest.mark.parametrize("argv, message", [
