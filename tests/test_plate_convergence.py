@@ -81,3 +81,22 @@ def test_dx_exponent_recovers_a_power_law_and_its_error():
     m = sum(x) / 4
     assert se == pytest.approx(0.05 / math.sqrt(sum((xi - m) ** 2 for xi in x)))
     assert all(math.isnan(v) for v in conv.dx_exponent(law(-0.5, 0.05)[:2], "v", "e"))
+
+
+def test_each_resolution_is_a_plate_impact_run_that_its_parser_accepts(tmp_path, monkeypatch):
+    """--dx mode hands each dx to demos/plate_impact.py: the command it builds must parse there, with the
+    corrected variant only, no renders, and the preconditioner, threads and time asked for."""
+    spec2 = importlib.util.spec_from_file_location("plate_demo", ROOT / "demos" / "plate_impact.py")
+    demo = importlib.util.module_from_spec(spec2)
+    spec2.loader.exec_module(demo)
+    calls = []
+    monkeypatch.setattr(conv.subprocess, "run", lambda cmd, check: calls.append(cmd))
+    a, _ = conv.parse(["--dx", "0.1", "0.08", "--t-end", "19.2", "--threads", "1", "--out", str(tmp_path)])
+    path = conv.make_run(a, 0.08, tmp_path)
+    assert path == tmp_path / "dx0.0800" / "corrected.h5"
+    cmd = calls[0]
+    assert cmd[1].endswith("plate_impact.py")
+    b, _ = demo.parse(cmd[2:])
+    assert (b.dx, b.t_end, b.variants, b.no_render, b.preconditioner, b.threads) == \
+        (0.08, 19.2, ["corrected"], True, "multilevel", 1)
+    assert Path(b.out) == tmp_path / "dx0.0800"
