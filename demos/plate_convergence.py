@@ -16,9 +16,10 @@ VTK and figures under DIR/dx<dx>/). Written under DIR:
 
 A figure is called **converging** when its last change (the two finest dx) is within two combined standard
 errors and, with three or more resolutions, its power of dx (`dx_exponent`: v ~ dx^q over all of them) is
-within two of its errors of 0; **not converged** otherwise. Peaks read by a kernel-weighted
-sensor follow the support time 2h/c where the impact is shorter than it (README, plate impact), so on coarse
-grids expect the impulses to settle before the peaks. 26 s (14 waves analysed) keeps a significant peak's
+within two of its errors of 0; **not converged** otherwise. A kernel-weighted sensor averages Wagner's
+square-root singularity at the wetting front over its 2h patch, so its peaks grow as dx^-1/2 until 2h is down
+to the jet root, about a millimetre (README, plate impact: measured -0.53 +- 0.12 from dx = 0.1 to 0.05 m);
+expect the impulses and the uplift to settle and the peaks not to. 26 s (14 waves analysed) keeps a significant peak's
 error near 10 %; 12 s (four waves) leaves it at 10-35 % and its bootstrap too low (taisph.impact).
 """
 import argparse
