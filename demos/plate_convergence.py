@@ -57,14 +57,19 @@ def parse(argv=None):
         if missing:
             ap.error(f"--runs: no such run file: {', '.join(missing)}")
     a.dx = a.dx or ([] if a.runs else [0.1, 0.08, 0.8 / 12])
-    for dx in a.dx:
-        n = 0.8 / dx
-        if not dx > 0 or abs(n - round(n)) > 1e-6:
-            ap.error(f"--dx {dx}: must divide the 0.8 m depth, e.g. {0.8 / max(round(n), 1):.7g}")
     if len(a.dx) + len(a.runs or []) < 2:
         ap.error("give at least two resolutions (three to see a trend)")
     if not a.t_end > 0:
         ap.error(f"--t-end {a.t_end}: must be a positive time (s)")
+    import warnings
+    from taisph import scenes
+    for dx in a.dx:   # the scene's own checks (a dx that does not divide the depth, ...), before any run
+        try:
+            with warnings.catch_warnings():   # plate_impact.py gives a run's warnings as it starts it
+                warnings.simplefilter("ignore")
+                scenes.plate_impact(dim=3, dx=dx, t_end=a.t_end)
+        except ValueError as e:
+            ap.error(f"--dx {dx}: {e}")
     return a, ap
 
 
@@ -92,13 +97,15 @@ def row_of(path: pathlib.Path) -> dict:
     side = path.parent / "summary.json"
     if side.is_file():
         cost = json.loads(side.read_text())["costs"].get(path.stem, {})
-    return dict(file=str(path), variant=scene.numerics.variant, dx=scene.dx, H_over_dx=scene.wave_maker.H / scene.dx, waves=s["windows"],
-                t_end=s["t_end"], particles=cost.get("particles", particles_of(run)),
-                wall_s=cost.get("wall_s", float(np.sum(run.steps["wall_step"]))), status=run.attrs.get("status", "?"),
+    lag_rows = [s["row_lags"][r] for r in sorted(s["row_lags"])][1:]   # rows 1-4 (row 0 is the reference)
+    return dict(file=str(path), variant=scene.numerics.variant, dx=scene.dx, H_over_dx=scene.wave_maker.H / scene.dx,
+                waves=s["windows"], t_end=s["t_end"], status=run.attrs.get("status", "?"),
+                particles=cost.get("particles", particles_of(run)),
+                wall_s=cost.get("wall_s", float(np.sum(run.steps["wall_step"]))),
                 **{k: s[k] for f in FIGURES for k in f[:2]},
-                row_significant=row_means(s), peak_range=s["peak_range"], duration=s["duration"], support_time=s["support_time"],
-                sensor_period=s["sensor_period"], lags=[s["row_lags"][r]["lag"] for r in sorted(s["row_lags"])][1:],
-                expected_lags=[s["row_lags"][r]["expected"] for r in sorted(s["row_lags"])][1:])
+                row_significant=row_means(s), peak_range=s["peak_range"], duration=s["duration"],
+                support_time=s["support_time"], sensor_period=s["sensor_period"],
+                lags=[v["lag"] for v in lag_rows], expected_lags=[v["expected"] for v in lag_rows])
 
 
 def particles_of(run) -> int:
@@ -193,11 +200,11 @@ def write(out: pathlib.Path, rows, pairs, verdict, title: str):
     lines += ["", "Verdict (converging: the last change within 2 combined standard errors and the power of dx "
               "within 2 of its errors of 0) and the figure's power of dx (v ~ dx^q, weighted log-log fit, ± from "
               "the errors):", ""]
-    for key, err, label, _ in FIGURES:
-        q, q_se = dx_exponent(rows, key, err)
+    exponents = {key: dx_exponent(rows, key, err) for key, err, *_ in FIGURES}
+    for key, _, label, _ in FIGURES:
+        q, q_se = exponents[key]
         lines.append(f"- {label}: **{verdict[key]}**; q = {fmt(q, '+.2f')} ± {fmt(q_se, '.2f')}")
     (out / "convergence.md").write_text("\n".join(lines) + "\n")
-    exponents = {key: dx_exponent(rows, key, err) for key, err, *_ in FIGURES}
     (out / "convergence.json").write_text(json.dumps(dict(rows=rows, pairs=pairs, verdict=verdict,
                                                           dx_exponent=exponents), indent=1, default=float))
 

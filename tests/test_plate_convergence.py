@@ -52,7 +52,7 @@ def test_a_trend_that_hides_each_step_inside_the_errors_is_not_converged():
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--dx", "0.07", "0.05"], "must divide the 0.8 m depth"),
+    (["--dx", "0.07", "0.05"], "--dx 0.07: dx=0.07 does not divide the depth 0.8 m"),
     (["--dx", "0.05"], "at least two resolutions"),
     (["--runs", "no_such.h5", "other.h5"], "no such run file"),
     (["--dx", "0.1", "0.05", "--t-end", "0"], "positive time"),
