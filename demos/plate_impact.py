@@ -110,7 +110,7 @@ def run_variant(a, scene, out: pathlib.Path, label: str):
     return path, run, dict(particles=sim.n, fluid=sim.data.n_fluid, steps=sim.step_count, wall_s=wall,
                            particle_steps_per_s=sim.n * sim.step_count / wall,
                            ms_per_step=1e3 * wall / max(sim.step_count, 1),
-                           cg_iters=float(np.mean(run.steps["cg_iters"])))
+                           cg_iters=float(np.mean(run.steps["cg_iters"])), **sim.out_summary())
 
 
 def value_of(summary, number, kind="sensor", key="significant"):
@@ -257,11 +257,12 @@ def write_summary(out, a, scene, costs, summaries, warnings_, render_info, files
     if failed:
         lines += ["Failed runs (left out of the tables and figures; their run files keep everything up to the "
                   "error):", ""] + [f"- **{v}**: {why}" for v, why in failed.items()] + [""]
-    lines += ["| variant | particles | steps | wall (s) | ms/step | particle-steps/s | CG iterations |",
-              "|---|---|---|---|---|---|---|"]
+    lines += ["| variant | particles | steps | wall (s) | ms/step | particle-steps/s | CG iterations | spray out |",
+              "|---|---|---|---|---|---|---|---|"]
     for label, c in costs.items():
         lines.append(f"| {label} | {c['particles']:,} | {c['steps']} | {c['wall_s']:.0f} | {c['ms_per_step']:.0f} | "
-                     f"{c['particle_steps_per_s']:.3g} | {c['cg_iters']:.1f} |")
+                     f"{c['particle_steps_per_s']:.3g} | {c['cg_iters']:.1f} | {c.get('out', 0)} "
+                     f"({100 * c.get('out_fraction', 0.0):.2g} % of the water) |")
     lines += ["", "Significant peak pressure (Pa; mean of the highest third of per-wave peaks, paper's sensor "
               "estimate ± its bootstrap standard error over the waves / Shepard probe):", "",
               "| sensor | row | " + " | ".join(summaries) + " |", "|---|---|" + "---|" * len(summaries)]

@@ -38,6 +38,9 @@ def _run(args):
     if every is None and args.resume is None:
         every = scene.t_end / 20
     sim.run(t_end, out=out, progress=not args.quiet, snapshot_every=every, resume=args.resume is not None)
+    out_n = sim.out_summary()
+    print(f"[taisph] done: t = {sim.t:.4f} s, {sim.step_count} steps; spray out over the open top: {out_n['out']} "
+          f"particles ({100 * out_n['out_fraction']:.2g} % of the water) -> {out}", file=sys.stderr)
     return 0
 
 

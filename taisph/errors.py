@@ -27,7 +27,16 @@ class NonFiniteError(SimulationError):
 
 
 class ParticleEscapeError(SimulationError):
-    """A particle left the neighbour-search grid (it escaped the domain)."""
+    """A particle left the neighbour-search grid other than as spray over the open top: it went through a wall
+    or the bed (a leak), or a wall particle moved out."""
+
+
+class WaterLossError(SimulationError):
+    """More of the water has left over the open top as spray than Numerics.spray_limit allows."""
+
+
+class SprayWarning(UserWarning):
+    """Spray left the domain over the open top: it is taken out of the computation and counted (the first time)."""
 
 
 class TimeStepCollapseError(SimulationError):
@@ -39,7 +48,13 @@ class RunawayError(SimulationError):
 
 
 class PressureSolveError(SimulationError):
-    """The pressure Poisson solve did not reach its tolerance within the iteration cap."""
+    """The pressure Poisson solve has no trustworthy answer: water cut off from every p = 0 particle (a singular
+    system, found before the solve), CG did not reach its tolerance (the cap, stagnation, breakdown, or a true
+    residual b - A p that does not confirm the recurrence's), or the answer lies outside the physical bound."""
+
+
+class ResultError(SimulationError):
+    """A quantity a run writes as a result (a probe, sensor, force or gauge reading) is non-finite or absurd."""
 
 
 class ParticleCapacityError(SimulationError, CapacityError):

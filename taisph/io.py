@@ -19,6 +19,9 @@ Layout (all SI):
                       x (S, N, dim) m, v (S, N, dim) m/s, p (S, N) Pa, rho (S, N) kg/m^3
     /snapshots/kind   the particle kinds (N,), in generation order (they do not change)
     /final/<field>    the particle state at the end, in generation order: x, v, p, rho, kind
+    /out/<field>      spray taken out over the open top (taisph.outflow), one row a particle: pid (generation
+                      index), step, t (s), x (m), v (m/s) as it left; in snapshots and /final such a particle
+                      keeps that x and v, with p = 0 and rho = 0
 Datasets are chunked and extendible and the file is flushed every `flush_every` steps, so a run that is killed
 keeps everything up to its last flush. Snapshots are full-precision restart points (`--resume`).
 """
@@ -43,11 +46,18 @@ STEP_COLUMNS = {
     "step": np.int64, "t": np.float64, "dt": np.float64, "cg_iters": np.int32, "cg_residual": np.float64,
     "n_unknown": np.int64, "max_speed": np.float64, "L_fallbacks": np.int64, "pair_fallbacks": np.int64,
     "rebuilds": np.int32, "wall_held": np.int64, "particle_held": np.int64, "anchored": np.int32,
+    "cut_off": np.int64, "cg_restarts": np.int32, "p_max": np.float64, "out": np.int32, "out_total": np.int64,
     "ghosts": np.int64, "folded": np.int32,
     "wall_neighbour": np.float64, "wall_operators": np.float64,
     "wall_pressure": np.float64, "wall_step": np.float64,
 }
 CHUNK = 1024
+
+
+def OUT_FIELDS(dim: int):
+    """The /out table's columns: name, dtype, per-row shape."""
+    return [("pid", np.int64, ()), ("step", np.int64, ()), ("t", np.float64, ()), ("x", np.float64, (dim,)),
+            ("v", np.float64, (dim,))]
 
 
 class RunWriter:
@@ -68,6 +78,8 @@ class RunWriter:
                 del self.f.attrs["error"]
             if "final" in self.f:
                 del self.f["final"]
+            if "out" not in self.f:   # a file from before spray was counted
+                self._create_out(scene.dim)
             self.f.swmr_mode = True
             return
         self.f = h5py.File(self.path, "w", libver="latest")
@@ -88,6 +100,7 @@ class RunWriter:
             self.f.create_group(group)
         for group, name in self.columns:
             self.f[group].create_dataset(name, shape=(0,), maxshape=(None,), chunks=(CHUNK,), dtype=np.float64)
+        self._create_out(scene.dim)
         snaps = self.f.create_group("snapshots")
         n, dim = (0 if kinds is None else len(kinds)), scene.dim
         snaps.create_dataset("kind", data=np.zeros(0, np.int8) if kinds is None else np.asarray(kinds, np.int8))
@@ -98,6 +111,21 @@ class RunWriter:
             snaps.create_dataset(name, shape=(0,) + tail, maxshape=(None,) + tail, chunks=(1,) + tail,
                                  dtype=float_dtype, compression="gzip", compression_opts=4, shuffle=True)
         self.f.swmr_mode = True
+
+    def _create_out(self, dim: int):
+        g = self.f.create_group("out")
+        for name, dtype, tail in OUT_FIELDS(dim):
+            g.create_dataset(name, shape=(0,) + tail, maxshape=(None,) + tail, chunks=(64,) + tail, dtype=dtype)
+
+    def add_out(self, rows: dict):
+        """Append the particles taken out as spray this step (pid, step, t, x, v arrays of one length)."""
+        g = self.f["out"]
+        k = len(rows["pid"])
+        for name in g:
+            ds = g[name]
+            n0 = ds.shape[0]
+            ds.resize((n0 + k,) + ds.shape[1:])
+            ds[n0:] = rows[name]
 
     def add_snapshot(self, t: float, step: int, u_max: float, fields: dict):
         """Append a snapshot (fields in generation order). Everything of the step is flushed first; the time
@@ -177,6 +205,7 @@ class Run:
     snapshot_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     snapshot_step: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     path: str = ""
+    out: dict = field(default_factory=dict)  # spray taken out: pid, step, t, x, v (empty arrays if none)
 
     @property
     def t(self) -> np.ndarray:
@@ -248,6 +277,7 @@ def _read_run(path) -> Run:
         wet = _series(f["wet"]) if "wet" in f else {}
         forces = _series(f["forces"]) if "forces" in f else {}
         final = {k: f["final"][k][()] for k in f["final"]} if "final" in f else {}
+        out = _out_table(f, scene.dim)
         snap_t, snap_step = np.zeros(0), np.zeros(0, np.int64)
         if "snapshots" in f:
             g = f["snapshots"]
@@ -255,7 +285,16 @@ def _read_run(path) -> Run:
             snap_t, snap_step = g["t"][:k], g["step"][:k]
     return Run(attrs=attrs, scene=scene, steps=steps, probes=probes, gauges=gauges, wet=wet, forces=forces,
                final=final,
-               snapshot_t=snap_t, snapshot_step=snap_step, path=str(path))
+               snapshot_t=snap_t, snapshot_step=snap_step, path=str(path), out=out)
+
+
+def _out_table(f, dim: int) -> dict:
+    """The /out table (all columns cut to their common length), or empty columns for a file without one."""
+    if "out" not in f:
+        return {name: np.zeros((0,) + tail, dtype) for name, dtype, tail in OUT_FIELDS(dim)}
+    g = f["out"]
+    n = min(g[name].shape[0] for name in g)
+    return {name: g[name][:n] for name in g}
 
 
 def read_snapshot(path, index: int | None = None, *, time: float | None = None) -> dict:
@@ -308,6 +347,8 @@ def prepare_resume(path) -> tuple[Scene, dict, dict]:
             os.remove(tmp)
         raise
     os.replace(tmp, path)
+    keep = run.out["step"] <= snap["step"]   # taken out at the start of steps up to the checkpoint's
+    snap["out"] = {name: col[keep] for name, col in run.out.items()}
     return run.scene, snap, run.attrs
 
 
@@ -328,6 +369,11 @@ def _copy_to_checkpoint(path, tmp, run, snap):
                     raise ValueError(f"{path} is damaged: {ds.name} has {ds.shape[0]} rows, fewer than the "
                                      f"{keep} steps up to its last checkpoint")
                 ds.resize((keep,))
+        if "out" in dst:
+            g = dst["out"]
+            rows = int(np.count_nonzero(g["step"][: min(g[name].shape[0] for name in g)] <= snap["step"]))
+            for ds in g.values():
+                ds.resize((rows,) + ds.shape[1:])
         g = dst["snapshots"]
         for name in ("t", "step", "u_max") + SNAPSHOT_FIELDS:
             g[name].resize((snap["index"] + 1,) + g[name].shape[1:])

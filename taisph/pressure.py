@@ -15,6 +15,12 @@ x_ij.((L_i + L_j)/2) gradW_ij, which keeps the Khayyer correction to first order
 product would not be negative (an L with a non-positive symmetric part along x_ij) the pair falls back to the
 plain gradient and is counted; c_ij >= 0 with a Dirichlet particle in every connected set then keeps A positive
 definite. The pair coefficients are computed once per step and reused by every CG iteration.
+
+Where a connected set of unknowns has no Dirichlet particle (water cut off from the air, a sealed basin) A is
+singular there: `find_isolated` finds such sets from the graph of the couplings before every solve, so that
+whether a run stops or anchors does not depend on how CG's round-off goes. CG's stop is confirmed by the true
+residual b - A p in f64, with residual replacement (van der Vorst & Ye 2000, SIAM J. Sci. Comput. 22) where the
+recurrence drifted from it.
 """
 
 import math
@@ -57,12 +63,33 @@ class SolveInfo:
     unknowns: int
     symmetric_fallbacks: int
     reason: str = "converged"  # or "iteration cap", "stagnation" (no progress), "breakdown" (d.Ad <= 0 or NaN)
+    true_residual: float = 0.0  # ||b - A p|| / ||b|| recomputed from p in f64 after the iteration (not the recurrence's)
+    floor: float = 0.0          # the residual the stored precision allows (see PressureSolver.true_residual)
+    restarts: int = 0           # residual replacements: CG restarted from the true residual after a false stop
+
+
+@dataclass
+class Isolation:
+    """Water cut off from every Dirichlet (p = 0) particle, found from the PPE's graph before the solve."""
+    unknowns: int = 0           # unknowns in cut-off components
+    bodies: int = 0             # cut-off components
+    particle: int = -1          # storage index of one cut-off particle (the first body's anchor), -1 if none
+    anchored: int = 0           # particles set to p = 0 (isolated_water = "anchor")
+    sweeps: int = 0             # label-propagation passes the detection took
 
 
 # CG stops as stagnated when its best residual has not fallen by STAGNATION_FACTOR within STAGNATION_WINDOW
 # iterations: such a solve would run to the iteration cap without converging (a singular or inconsistent system).
 STAGNATION_WINDOW = 500
 STAGNATION_FACTOR = 0.9
+# A stop on the recurrence's residual is checked against the true residual b - A p, recomputed in f64; where they
+# disagree CG restarts from the true residual (residual replacement, van der Vorst & Ye 2000) at most this often.
+MAX_RESTARTS = 3
+# The true residual cannot fall below the rounding of the stored pressure and matrix: (|A| |p|)_i eps per row,
+# eps the unit round-off of the working precision. FLOOR_FACTOR eps || |A| |p| || / ||b|| is accepted where it
+# exceeds cg_tol (f32 at large pressures); in f64 it is some 1e-13 and cg_tol decides.
+FLOOR_FACTOR = 8.0
+UNIT_ROUNDOFF = {"f32": 2.0 ** -24, "f64": 2.0 ** -53}
 
 
 @ti.data_oriented
@@ -127,6 +154,13 @@ class PressureSolver:
         self.rr0 = ti.field(ti.f64, shape=())
         self.count = ti.field(ti.i32, shape=())
         self.fallbacks = ti.field(ti.i32, shape=())
+        # cut-off water (find_isolated): grounded = 1 where a chain of couplings reaches a Dirichlet particle;
+        # label = the smallest storage index of a cut-off unknown's component; key/pick choose its anchor
+        self.grounded = ti.field(ti.i32, shape=cap)
+        self.label = ti.field(ti.i32, shape=cap)
+        self.key = ti.field(float, shape=cap)
+        self.pick = ti.field(ti.i32, shape=cap)
+        self.eps = UNIT_ROUNDOFF["f64" if self.diag.dtype == ti.f64 else "f32"]
 
     # -- assembly -------------------------------------------------------------------------------------------
     def classify(self, pairs) -> int:
@@ -457,7 +491,11 @@ class PressureSolver:
             self.d[i] = self.z[i] + beta * self.d[i]
 
     def solve(self, pairs) -> SolveInfo:
-        """Solve A p = b in place in particles.p, starting from the current p (warm start)."""
+        """Solve A p = b in place in particles.p, starting from the current p (warm start).
+
+        CG stops on the recurrence's residual; that stop is then checked against the true residual b - A p,
+        recomputed in f64 (`true_residual`). A stop the true residual does not confirm restarts CG from it
+        (at most MAX_RESTARTS times); a solve that still fails is reported as not converged ("true residual")."""
         n_unknown = int(self.count[None])
         ml = self.multilevel
         if ml is not None:
@@ -472,10 +510,36 @@ class PressureSolver:
             self.pt.p.fill(0.0)
             return SolveInfo(True, 0, 0.0, n_unknown, fb)
         rnorm = math.sqrt(max(self.rr0[None], 0.0))
-        it = 0
-        reason = "iteration cap"
-        window_best, window_start, best = rnorm, 0, rnorm
-        while rnorm > self.tol * bnorm and it < self.max_iter:
+        it, restarts = 0, 0
+        while True:
+            rnorm, rz, it, reason = self._iterate(pairs, rz, rnorm, bnorm, it)
+            true, floor = self.true_residual(pairs, bnorm)
+            accept = max(self.tol, floor)
+            if reason != "converged" or true <= accept:
+                break
+            if restarts >= MAX_RESTARTS or it >= self.max_iter:
+                reason = "true residual"  # the recurrence says converged, b - A p does not
+                break
+            restarts += 1
+            rz = self._restart()
+            if ml is not None:
+                rz = ml.apply(self.r, self.z)
+                self.d.copy_from(self.z)
+            rnorm = true * bnorm
+        converged = reason == "converged" and true <= max(self.tol, floor)
+        return SolveInfo(converged, it, float(true), n_unknown, fb, "converged" if converged else reason,
+                         float(true), float(floor), restarts)
+
+    def _iterate(self, pairs, rz: float, rnorm: float, bnorm: float, it: int):
+        """CG iterations from the current r, z, d until the recurrence's residual reaches tol ||b|| or a stop
+        rule fires; returns (residual norm, r.z, iterations so far, reason)."""
+        ml = self.multilevel
+        reason = "converged"
+        window_best, window_start, best = rnorm, it, rnorm
+        while rnorm > self.tol * bnorm:
+            if it >= self.max_iter:
+                reason = "iteration cap"
+                break
             dad = self._matvec_dot(pairs)
             if not dad > 0.0:  # breakdown: A not positive definite along d (or NaN)
                 reason = "breakdown"
@@ -496,9 +560,227 @@ class PressureSolver:
             elif it - window_start >= STAGNATION_WINDOW:
                 reason = "stagnation"
                 break
-        rel = rnorm / bnorm
-        converged = bool(rel <= self.tol)
-        return SolveInfo(converged, it, float(rel), n_unknown, fb, "converged" if converged else reason)
+        return rnorm, rz, it, reason
+
+    def true_residual(self, pairs, bnorm: float) -> tuple[float, float]:
+        """(||b - A p|| / ||b||, its rounding floor), both from the stored b, pair coefficients and p, summed in
+        f64; r is left holding b - A p (where a failed solve went wrong, and where a restart begins). The floor
+        FLOOR_FACTOR eps || |b| + |A| |p| || / ||b|| is the residual that rounding the stored values to the
+        working precision alone leaves (Higham 2002, Sec. 7.1: the componentwise backward error)."""
+        rr = float(self._true_residual(pairs))
+        scale = math.sqrt(max(float(self.dot2[None]), 0.0))
+        true = math.sqrt(rr) / bnorm if math.isfinite(rr) else math.inf
+        return true, FLOOR_FACTOR * self.eps * scale / bnorm
+
+    @ti.kernel
+    def _true_residual(self, pairs: ti.template()) -> ti.f64:
+        rr = ti.f64(0.0)
+        aa = ti.f64(0.0)
+        for i in range(self.pt.rows[None]):
+            ri = ti.f64(0.0)
+            if self.pt.unknown[i]:
+                s = ti.f64(self.diag[i]) * ti.f64(self.pt.p[i])
+                a = ti.abs(s) + ti.abs(ti.f64(self.b[i]))
+                for k in range(pairs.start[i], pairs.start[i + 1]):
+                    j = pairs.j[k]
+                    if self.pt.unknown[j]:
+                        if ti.static(self.mirror):
+                            j = self.pt.image[j]
+                        t = ti.f64(self.coef[k]) * ti.f64(self.pt.p[j])
+                        s -= t
+                        a += ti.abs(t)
+                ri = ti.f64(self.b[i]) - s
+                rr += ri * ri
+                aa += a * a
+            self.r[i] = ti.cast(ri, float)
+        self.dot2[None] = aa
+        return rr
+
+    @ti.kernel
+    def _restart(self) -> ti.f64:
+        """z = M^-1 r (Jacobi), d = z from the true residual in r; returns r.z."""
+        rz = ti.f64(0.0)
+        for i in range(self.pt.rows[None]):
+            zi = 0.0
+            if self.pt.unknown[i]:
+                zi = self.r[i] / self.diag[i]
+            self.z[i] = zi
+            self.d[i] = zi
+            rz += ti.f64(self.r[i] * zi)
+        return rz
+
+    # -- cut-off water: connected components of the PPE's graph --------------------------------------------
+    def find_isolated(self, pairs, anchor: bool) -> Isolation:
+        """Unknowns whose component of the PPE's graph (the unknowns, joined where c_ij > 0) has no coupling to a
+        Dirichlet (p = 0) particle: water (or a wet wall) cut off from the air, where A is singular and CG's
+        answer undetermined. Found from the structure alone, before any CG iteration, so the answer does not
+        depend on how round-off goes: `grounded` spreads from the rows coupled to a Dirichlet particle along the
+        couplings (label propagation, in place, until a pass grounds nothing), then the cut-off unknowns take
+        the smallest index of their component (min-label propagation with pointer jumping). With `anchor`, the
+        least dense fluid particle of each cut-off component (the lowest index among equals; a wall where the
+        component has no fluid) is set to p = 0: an isolated body of water is at the pressure of the air
+        around it. Call after `assemble` (it reads the pair coefficients)."""
+        left = int(self._ground_seed(pairs))
+        sweeps = 0
+        while left > 0:
+            grounded = int(self._ground_spread(pairs))
+            sweeps += 1
+            left -= grounded
+            if grounded == 0:
+                break
+        if left == 0:
+            return Isolation(sweeps=sweeps)
+        self._label_init()
+        while int(self._label_spread(pairs)):
+            sweeps += 1
+        bodies = int(self._roots())
+        self._anchor_keys()
+        self._anchor_pick()
+        label = self.label.to_numpy()[: int(self.pt.rows[None])]
+        first = int(self.pick[int(label[label >= 0].min())])
+        anchored = int(self._anchor()) if anchor else 0
+        if anchored:
+            self.count[None] = int(self.count[None]) - anchored
+        return Isolation(unknowns=left, bodies=bodies, particle=first, anchored=anchored, sweeps=sweeps)
+
+    @ti.kernel
+    def _ground_seed(self, pairs: ti.template()) -> ti.i32:
+        """grounded = 1 for a Dirichlet particle and for an unknown coupled (c_ij > 0) to one; returns how many
+        unknowns are not yet grounded."""
+        left = 0
+        for i in range(self.pt.rows[None]):
+            g = 1
+            if self.pt.unknown[i]:
+                g = 0
+                for k in range(pairs.start[i], pairs.start[i + 1]):
+                    if self.coef[k] > 0.0 and self.pt.unknown[pairs.j[k]] == 0:
+                        g = 1
+            self.grounded[i] = g
+            left += 1 - g
+        return left
+
+    @ti.kernel
+    def _ground_spread(self, pairs: ti.template()) -> ti.i32:
+        """One pass: an unknown coupled to a grounded unknown is grounded; returns how many this pass grounded.
+        In place, from the top of the storage order down (cells are sorted by height and the surface grounds the
+        water), so one pass carries the flag far; the flags only rise, so the fixed point is order-free."""
+        grounded = 0
+        n = self.pt.rows[None]
+        for t in range(n):
+            i = n - 1 - t
+            if self.grounded[i] == 0:
+                for k in range(pairs.start[i], pairs.start[i + 1]):
+                    j = pairs.j[k]
+                    if self.coef[k] > 0.0 and self.pt.unknown[j]:
+                        if ti.static(self.mirror):
+                            j = self.pt.image[j]  # a ghost's unknown is its source's
+                        if self.grounded[j]:
+                            self.grounded[i] = 1
+                if self.grounded[i]:
+                    grounded += 1
+        return grounded
+
+    @ti.kernel
+    def _label_init(self):
+        for i in range(self.pt.rows[None]):
+            lab = -1
+            if self.pt.unknown[i] and self.grounded[i] == 0:
+                lab = i
+            self.label[i] = lab
+
+    @ti.kernel
+    def _label_spread(self, pairs: ti.template()) -> ti.i32:
+        """One pass of min-label propagation over the cut-off unknowns, with a pointer jump; returns the
+        changes."""
+        changed = 0
+        for i in range(self.pt.rows[None]):
+            if self.label[i] >= 0:
+                m = self.label[i]
+                for k in range(pairs.start[i], pairs.start[i + 1]):
+                    j = pairs.j[k]
+                    if self.coef[k] > 0.0 and self.pt.unknown[j]:
+                        if ti.static(self.mirror):
+                            j = self.pt.image[j]
+                        lj = self.label[j]
+                        if lj >= 0 and lj < m:
+                            m = lj
+                lm = self.label[m]  # m is a member of the same component: jump to its label
+                if lm >= 0 and lm < m:
+                    m = lm
+                if m < self.label[i]:
+                    self.label[i] = m
+                    changed += 1
+        return changed
+
+    @ti.kernel
+    def _roots(self) -> ti.i32:
+        bodies = 0
+        for i in range(self.pt.rows[None]):
+            if self.label[i] == i:
+                self.key[i] = 1e30
+                self.pick[i] = 2 ** 30
+                bodies += 1
+        return bodies
+
+    @ti.func
+    def anchor_key(self, i):
+        """Fluid by its density (the least dense anchors: nearest to the air); walls after any fluid."""
+        k = ti.cast(1e29, float)
+        if self.pt.kind[i] == Kind.FLUID:
+            k = self.pt.rho[i]
+        return k
+
+    @ti.kernel
+    def _anchor_keys(self):
+        for i in range(self.pt.rows[None]):
+            if self.label[i] >= 0:
+                ti.atomic_min(self.key[self.label[i]], self.anchor_key(i))
+
+    @ti.kernel
+    def _anchor_pick(self):
+        for i in range(self.pt.rows[None]):
+            if self.label[i] >= 0:
+                if self.anchor_key(i) == self.key[self.label[i]]:
+                    ti.atomic_min(self.pick[self.label[i]], i)
+
+    @ti.kernel
+    def _anchor(self) -> ti.i32:
+        anchored = 0
+        for i in range(self.pt.rows[None]):
+            if self.label[i] == i:
+                a = self.pick[i]
+                self.pt.unknown[a] = 0
+                self.pt.p[a] = 0.0
+                anchored += 1
+        return anchored
+
+    # -- checks of the answer -------------------------------------------------------------------------------
+    @ti.kernel
+    def _largest(self) -> float:
+        """max |p| over the scene's particles, NaN counted as the largest float."""
+        big = 0.0
+        for i in range(self.pt.rows[None]):
+            v = ti.abs(self.pt.p[i])
+            if v != v or v > 3e38:  # NaN or infinite
+                v = 3e38
+            ti.atomic_max(big, v)
+        return big
+
+    @ti.kernel
+    def _where_largest(self, big: float) -> ti.i32:
+        worst = -1
+        for i in range(self.pt.rows[None]):
+            v = ti.abs(self.pt.p[i])
+            if v != v or v > 3e38:
+                v = 3e38
+            if v >= big:
+                ti.atomic_max(worst, i)
+        return worst
+
+    def largest_pressure(self) -> tuple[float, int]:
+        """(max |p| over the scene's particles, its storage index); NaN or infinity reads as inf."""
+        big = float(self._largest())
+        return (math.inf if big >= 2.9e38 else big), int(self._where_largest(big))
 
     @ti.kernel
     def _worst(self) -> ti.i32:
@@ -511,51 +793,6 @@ class PressureSolver:
             if self.pt.unknown[i] and ti.abs(self.r[i]) >= big:
                 ti.atomic_max(worst, i)
         return worst
-
-    def anchor_isolated(self, pairs) -> int:
-        """Make the PPE regular again where water is cut off from every Dirichlet particle (a droplet or tongue
-        whose particles are all above the free-surface threshold: its rows have no p = 0 neighbour, so A is
-        singular there and CG breaks down or stagnates). Connected sets of unknowns (pairs with c_ij > 0) with
-        no c_ij > 0 to a Dirichlet particle get their lowest-density fluid particle set to p = 0, as an isolated
-        body of water is at the pressure of the air around it. numpy, run only after a failed solve; returns
-        how many particles were anchored."""
-        import numpy as np
-
-        n = int(self.pt.rows[None])
-        start = pairs.start.to_numpy()[: n + 1]
-        j = pairs.j.to_numpy()[: start[n]]
-        if self.mirror:
-            j = self.pt.image.to_numpy()[j]
-        c = self.coef.to_numpy()[: start[n]]
-        i = np.repeat(np.arange(n), np.diff(start))
-        unk = self.pt.unknown.to_numpy()[:n].astype(bool)
-        live = c > 0
-        link = live & unk[i] & unk[j]
-        a, b = i[link], j[link]
-        label = np.arange(n)
-        while True:  # connected components by min-label propagation with pointer jumping
-            new = label.copy()
-            np.minimum.at(new, a, label[b])
-            new = new[new]
-            if np.array_equal(new, label):
-                break
-            label = new
-        grounded = np.zeros(n, bool)
-        grounded[label[i[live & unk[i] & ~unk[j]]]] = True
-        cut_off = unk & ~grounded[label]
-        if not cut_off.any():
-            return 0
-        kind = self.pt.kind.to_numpy()[:n]
-        rho = self.pt.rho.to_numpy()[:n]
-        key = np.where(kind == Kind.FLUID, rho, np.inf)  # prefer the fluid particle with the lowest density
-        members = np.flatnonzero(cut_off)
-        order = members[np.lexsort((key[members], label[members]))]
-        first = order[np.r_[True, label[order][1:] != label[order][:-1]]]
-        unknown = self.pt.unknown.to_numpy()
-        unknown[first] = 0
-        self.pt.unknown.from_numpy(unknown)
-        self.count[None] = int(self.count[None]) - len(first)
-        return int(len(first))
 
     def worst_row(self) -> int:
         """Storage index of the unknown with the largest residual |r_i| after a solve (-1 if none): where a

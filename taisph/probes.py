@@ -154,6 +154,7 @@ class ForceSampler:
         self.sensors, self.forces = list(scene.sensors), list(scene.forces)
         members, sides, areas = _wall_sets(scene, data)
         self.R = len(members)
+        self.member_count = np.array([len(m) for m in members], int)  # wall particles of each sensor and gauge
         self.areas = np.array(areas)
         self.sensor_area = self.areas[: len(self.sensors)]
         self.names = [s.name for s in self.sensors]

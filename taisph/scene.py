@@ -353,9 +353,12 @@ class Numerics:
     #                                     or "geometric" (open space within 1.5 dx; pressure.open_beside)
     free_surface_ratio: float = 0.99    # Eq. (20): rho* < ratio * rho_ref marks a free-surface (p = 0) particle
     divergence_threshold: float | None = None  # "divergence": div r below this is free surface (None: 1.5 2D, 2.4 3D)
-    isolated_water: str = "error"       # water cut off from every p = 0 particle (singular PPE): "error" stops
-    #                                     the run with PressureSolveError; "anchor" sets its least dense particle
-    #                                     to p = 0 and solves again (after a failed solve only)
+    isolated_water: str = "error"       # water cut off from every p = 0 particle (singular PPE), found from the
+    #                                     PPE's graph before every solve: "error" stops the run with
+    #                                     PressureSolveError; "anchor" sets each cut-off body's least dense
+    #                                     particle to p = 0 (pressure.PressureSolver.find_isolated)
+    pressure_bound: float = 1000.0      # a solve's |p| above this times rho0 (g Z + u_max^2) (Z the domain's
+    #                                     height) stops the run with PressureSolveError (Simulation.pressure_cap)
     eta_factor: float = 0.1             # eta = eta_factor * h in Eqs. (14), (18), (19)
     correction_cond_max: float = 50.0   # L_i falls back to the identity above this condition number of Eq. (17)
     pressure_gradient: str = "hybrid"   # "symmetric" (Eq. 18), "difference" or "hybrid" (see operators.py)
@@ -382,8 +385,11 @@ class Numerics:
     source: str = "density"             # PPE source: "density" (Eq. 11) or "mixed" (div u*/dt + relaxed Eq. 11)
     density_relaxation: float = 1.5     # gain beta of the density source (1 = Eq. 11; see pressure.assemble)
     skin_factor: float = 0.4            # neighbour-list skin, in units of h
-    headroom: float = 0.5               # the grid reaches this * the tank's height above its open top (spray
-    #                                     above it stops the run with ParticleEscapeError)
+    headroom: float = 0.5               # the grid reaches this * the tank's height above its open top: spray
+    #                                     above it, or over a wall's rim and past its outer face, is taken out
+    #                                     and counted (taisph.outflow)
+    spray_limit: float = 0.01           # the fraction of the water's mass that may leave as spray before the run
+    #                                     stops with WaterLossError (0: the first particle out stops it)
     max_particles: int = 20_000_000     # capacity guard, checked before any allocation
     max_neighbours: int | None = None   # mean pair-list entries per particle to preallocate (None: pair_room
     #                                     times the pairs counted at the start; mirrored scenes: from dx, h)
@@ -436,6 +442,13 @@ class Numerics:
             raise ValueError(f"Numerics.speed_limit={self.speed_limit!r} must be a finite number >= 0 (multiples of "
                              f"sqrt(g D), D the water's initial height, where a wave's or a dam-break surge's "
                              f"speed is 0.5-1.5; 0 turns the guard off)")
+        if not (isinstance(self.spray_limit, (int, float)) and 0 <= self.spray_limit <= 1):
+            raise ValueError(f"Numerics.spray_limit={self.spray_limit!r} must be a fraction of the water in [0, 1] "
+                             f"(0.01: a run stops once 1 % of the water has left over the open top)")
+        if not (isinstance(self.pressure_bound, (int, float)) and 1 <= self.pressure_bound < math.inf):
+            raise ValueError(f"Numerics.pressure_bound={self.pressure_bound!r} must be a finite number >= 1 (a "
+                             f"multiple of rho0 (g Z + u_max^2), the hydrostatic and stagnation pressure scale; "
+                             f"1000 leaves room for impact spikes)")
         if not (isinstance(self.pair_room, (int, float)) and 1 <= self.pair_room <= 10):
             raise ValueError(f"Numerics.pair_room={self.pair_room!r} must be in [1, 10] (pair capacity over the "
                              f"pairs counted at the start; 1.2 leaves room for the few per cent that disorder adds)")
@@ -530,7 +543,7 @@ class Scene:
             if not self.tank.contains_box(b, tol):
                 raise ValueError(f"fluid[{i}] {b.lo}-{b.hi} lies outside the tank interior "
                                  f"{self.tank.lo}-{self.tank.hi}")
-            if min(b.size) < 2 * dx:
+            if min(b.size) < 2 * dx * (1 - 1e-9):   # 0.6 - 0.4 = 0.19999999999999996 is 2 dx at dx = 0.1
                 raise ValueError(f"fluid[{i}] is {min(b.size):g} m thin, under 2 dx = {2 * dx:g} m: dx is too "
                                  f"coarse to resolve it; use dx <= {min(b.size) / 2:g} m")
             for k, s in enumerate(self.solids):

@@ -16,12 +16,14 @@ from __future__ import annotations
 import math
 import sys
 import time as _time
+import warnings
 
 import numpy as np
 import taichi as ti
 
 from .backend import ensure_init, release_free_memory
-from .errors import NonFiniteError, PressureSolveError, RunawayError, SimulationError, TimeStepCollapseError
+from .errors import (NonFiniteError, PressureSolveError, ResultError, RunawayError, SimulationError,
+                     SprayWarning, TimeStepCollapseError, WaterLossError)
 from .geometry import build_particles, neighbours_per_particle
 from .grid import CellGrid, PairList
 from .integrator import Integrator, time_step
@@ -30,6 +32,7 @@ from .mirror import Mirror, ghost_count
 from .kernels import SUPPORT
 from .multilevel import MultilevelPreconditioner
 from .operators import Operators
+from .outflow import Outflow
 from .particles import Particles
 from .pressure import PressureSolver
 from .probes import ForceSampler, LineSampler, ProbeSampler, warn_probes
@@ -37,6 +40,7 @@ from .scene import Scene
 
 PREDICTOR_FRACTION = {"full": 1.0, "half": 0.5}  # r* = r^n + fraction dt u* (Numerics.predictor)
 PAIR_MARGIN = 1.3  # pair capacity over the lattice neighbour count (room for compression and disorder)
+SAMPLE_MARGIN = 4.0  # sensors and force gauges: their kernel-sum weights over the pressure bound
 
 
 class Progress:
@@ -52,19 +56,22 @@ class Progress:
         self.last = -math.inf
         self.steps0 = None  # the step before the first update: steps/s counts this run's steps only
         self.shown = False
+        self.out, self.out_fraction = 0, 0.0  # spray taken out so far (taisph.outflow)
 
     def line(self, t: float, step: int, cg: int) -> str:
         el = _time.perf_counter() - self.wall0
         rate = (step - self.steps0) / el if el > 0 else 0.0
         done = t - self.t0
         eta = max(0.0, el * (self.t_end - t) / done) if done > 0 else math.inf
-        return (f"[taisph] t = {t:.4f}/{self.t_end:g} s  step {step}  {rate:.2f} steps/s  CG {cg}  "
+        out = f"  out: {self.out} particles, {100 * self.out_fraction:.2g} % of the water" if self.out else ""
+        return (f"[taisph] t = {t:.4f}/{self.t_end:g} s  step {step}  {rate:.2f} steps/s  CG {cg}{out}  "
                 f"ETA {eta:.0f} s")
 
-    def update(self, t: float, step: int, cg: int, force: bool = False):
+    def update(self, t: float, step: int, cg: int, force: bool = False, out: int = 0, out_fraction: float = 0.0):
         now = _time.perf_counter()
         if self.steps0 is None:
             self.steps0 = step - 1
+        self.out, self.out_fraction = out, out_fraction
         if not force and now - self.last < self.every:
             return
         self.last = now
@@ -123,6 +130,12 @@ class Simulation:
         hi = np.asarray(scene.tank.hi) + (layers + 1) * dx
         hi[-1] = scene.tank.hi[-1] + num.headroom * scene.tank.size[-1]  # headroom above the open top
         self.grid = CellGrid(pt, lo, hi, self.r_list)
+        self.outflow = Outflow(pt, scene, float(self.grid.hi[-1]))
+        self.n_fluid = int(data.n_fluid)
+        # spray taken out (taisph.outflow): generation index, step, time, position and velocity as it left
+        self.out = {"pid": np.zeros(0, np.int64), "step": np.zeros(0, np.int64), "t": np.zeros(0),
+                    "x": np.zeros((0, dim)), "v": np.zeros((0, dim))}
+        self._out_new: dict | None = None  # this step's, for the run file
         self.direct = num.neighbour_list == "direct"
         # the list the operators use at r^n is walked from the cells within this: the candidates' 2h + skin, or
         # with "direct" the pairs' own 2h (one list serves both)
@@ -204,6 +217,7 @@ class Simulation:
         mirror = self.mirror or _NoMirror
         c0 = _time.perf_counter()
         folded = mirror.drop()
+        n_out = self._take_out_spray(k, t)
         self.grid.bin(k, t)
         self.grid.reorder()
         if self.mirror is not None:
@@ -252,32 +266,41 @@ class Simulation:
             l_fallbacks = int(ops.fallbacks[None])
         ti.sync()
         c4 = _time.perf_counter()
-        guess = self.scene.numerics.pressure_guess
+        num = self.scene.numerics
+        guess = num.pressure_guess
         if guess == "zero":
             self.particles.p.fill(0.0)
         elif guess == "extrapolated":
             ppe.extrapolate_guess(dt / self._dt_last if self._dt_last else 0.0, int(self._dt_last > 0))
         ppe.assemble(self.pairs, dt)
+        iso = ppe.find_isolated(self.pairs, anchor=num.isolated_water == "anchor")
+        if iso.unknowns and not iso.anchored:
+            raise PressureSolveError(
+                f"water is cut off from every free-surface (p = 0) particle: {iso.unknowns} unknowns in "
+                f"{iso.bodies} {'body' if iso.bodies == 1 else 'bodies'} whose pressure the PPE cannot determine "
+                f"(its matrix is singular there); "
+                f"Numerics.isolated_water = 'anchor' sets each body's least dense particle to p = 0 instead",
+                step=k, time=t + dt, unknowns=iso.unknowns, bodies=iso.bodies, **self._where(iso.particle))
+        if iso.anchored:  # the plate's wall rows read which neighbours are unknowns: assemble again
+            mirror.sync("unknown", "p")
+            ppe.assemble(self.pairs, dt)
         info = ppe.solve(self.pairs)
-        anchored = 0
-        if not info.converged and info.reason != "iteration cap" and self.scene.numerics.isolated_water == "anchor":
-            anchored = ppe.anchor_isolated(self.pairs)
-            if anchored:  # solve again, cold: a broken-down solve can leave NaN in p
-                mirror.sync("unknown")
-                self.particles.p.fill(0.0)
-                ppe.assemble(self.pairs, dt)
-                info = ppe.solve(self.pairs)
         ti.sync()
         c5 = _time.perf_counter()
         if not info.converged:
-            where = {}
-            worst = ppe.worst_row()
-            if worst >= 0:
-                where = dict(particle=int(self.particles.pid[worst]),
-                             position=tuple(round(float(c), 6) for c in self.particles.x[worst].to_numpy()))
             raise PressureSolveError(f"the pressure solve did not converge ({info.reason})", step=k, time=t + dt,
                                      iterations=info.iterations, residual=f"{info.residual:.3e}",
-                                     tolerance=self.scene.numerics.cg_tol, unknowns=info.unknowns, **where)
+                                     tolerance=num.cg_tol, unknowns=info.unknowns,
+                                     **self._where(ppe.worst_row()))
+        u_star = dmax / (PREDICTOR_FRACTION[num.predictor] * dt)  # the predictor's fastest particle
+        p_cap = self.pressure_cap(max(self._u_max, u_star))
+        p_big, worst = ppe.largest_pressure()
+        if not p_big <= p_cap:
+            raise PressureSolveError(f"the pressure solve's answer is outside the physical bound: |p| = {p_big:.3g} Pa "
+                                     f"> Numerics.pressure_bound = {num.pressure_bound:g} times rho0 (g Z + u_max^2) "
+                                     f"= {p_cap:.3g} Pa", step=k, time=t + dt, iterations=info.iterations,
+                                     residual=f"{info.residual:.3e}", unknowns=info.unknowns,
+                                     pressure=f"{p_big:.3g} Pa", **self._where(worst))
         mirror.sync("p")
         p_probe = self.probes.sample()
         p_sensor, force = self.forces.sample(self.pairs)
@@ -286,9 +309,9 @@ class Simulation:
         self.samples["forces"] = force
         if k == 1:
             warn_probes(self.scene, self.probes.last_wet)
+        self._check_samples(k, t + dt, p_cap)
         ops.pressure_acceleration(self.pairs)
         held = 0
-        num = self.scene.numerics
         if num.wall_contact > 0 or num.plate_contact > 0 or num.plate_top_contact > 0:
             held = int(ops.wall_contact(self.pairs, dt, num.wall_contact * self.scene.dx,
                                         num.plate_contact * self.scene.dx, num.plate_top_contact * self.scene.dx))
@@ -305,6 +328,7 @@ class Simulation:
         mirror.sync("x", "v")
         self._u_max = integ.max_speed()
         self.samples["gauges"] = self.gauges.sample()
+        self._check_gauges(k, t + dt)
         if self.scene.numerics.shifting > 0:
             ops.shift(self.candidates, self.scene.numerics.shifting, dt)
             mirror.sync("x")
@@ -321,10 +345,94 @@ class Simulation:
             n_unknown=info.unknowns, max_speed=self._u_max, L_fallbacks=l_fallbacks,
             pair_fallbacks=info.symmetric_fallbacks, rebuilds=rebuilds, wall_held=held, particle_held=pheld,
             ghosts=self.mirror.n_ghost if self.mirror is not None else 0, folded=folded,
-            anchored=anchored,
+            out=n_out, out_total=len(self.out["pid"]),
+            anchored=iso.anchored, cut_off=iso.unknowns, cg_restarts=info.restarts,
+            p_max=p_big,
             wall_neighbour=(c1 - c0) + (c3 - c2), wall_operators=(c2 - c1) + (c4 - c3) + (c6 - c5),
             wall_pressure=c5 - c4, wall_step=c6 - c0)
         return self.last_stats
+
+    def _take_out_spray(self, step: int, time: float, pids=None) -> int:
+        """Take out the spray beyond the open top (taisph.outflow), record it, warn the first time, and stop with
+        WaterLossError once more than Numerics.spray_limit of the water has left. Returns how many left now."""
+        self._out_new = None
+        gone = self.outflow.take_out(self.grid.members, pids)
+        if gone is None:
+            return 0
+        n = len(gone["pid"])
+        gone.update(step=np.full(n, step, np.int64), t=np.full(n, time))
+        first = len(self.out["pid"]) == 0
+        self.out = {key: np.concatenate([self.out[key], gone[key]]) for key in self.out}
+        self._out_new = gone
+        if pids is not None:   # restored on resume: recorded already
+            return n
+        total = len(self.out["pid"])
+        frac = total / max(self.n_fluid, 1)
+        where = dict(particle=int(gone["pid"][0]), position=tuple(round(float(c), 6) for c in gone["x"][0]))
+        if first:
+            warnings.warn(f"spray left the domain over the open top at step {step}, t = {time:.6g} s "
+                          f"(particle {where['particle']} at {where['position']}): it is taken out of the "
+                          f"computation and counted (run file /out, steps/out)", SprayWarning, stacklevel=3)
+        limit = self.scene.numerics.spray_limit
+        if frac > limit:
+            raise WaterLossError(f"{total} fluid particles ({100 * frac:.3g} % of the water) have left over the open "
+                                 f"top, more than Numerics.spray_limit = {limit:g} of it (raise the tank's walls or "
+                                 f"Numerics.headroom, or the limit if that loss is acceptable)",
+                                 step=step, time=time, out=total, **where)
+        return n
+
+    def pressure_cap(self, u_max: float) -> float:
+        """The largest |p| (Pa) a step may produce: Numerics.pressure_bound times rho0 (g Z + u_max^2), Z the height
+        of the domain (the grid, from below the bed to the top of the headroom), u_max the fastest fluid particle
+        at t^n or after the predictor. A hydrostatic column is rho0 g Z at most and a stagnation pressure
+        rho0 u^2 / 2; a solve's answer far beyond both is no pressure but the null space of a singular system
+        (the -2e16 Pa of cut-off water, issue 24) or an instability."""
+        mat = self.scene.material
+        z = float(self.grid.hi[-1] - self.grid.lo[-1])
+        return self.scene.numerics.pressure_bound * mat.rho0 * (mat.g * z + u_max * u_max)
+
+    def _where(self, i: int) -> dict:
+        """particle (generation index) and position of storage index i, for an error's message ({} if i < 0)."""
+        if i < 0:
+            return {}
+        return dict(particle=int(self.particles.pid[i]),
+                    position=tuple(round(float(c), 6) for c in self.particles.x[i].to_numpy()))
+
+    def _check_samples(self, step: int, time: float, p_cap: float):
+        """Probes, sensors and force gauges of this step are finite and within the pressure bound (sensors and
+        forces with SAMPLE_MARGIN for their kernel-sum weights): a value that is not stops the run by name
+        (ResultError) and never lands in the run file."""
+        n_probe = self.probes.n
+        vals = self.samples["probes"]
+        for k, name in enumerate(self.probes.names + self.forces.names):
+            cap = p_cap + self.scene.material.rho0 * self.scene.material.g * 2 * self.h if k < n_probe \
+                else SAMPLE_MARGIN * p_cap
+            if not abs(vals[k]) <= cap:
+                raise ResultError(f"{'probe' if k < n_probe else 'sensor'} {name!r} read {vals[k]:.3g} Pa, outside "
+                                  f"+-{cap:.3g} Pa (the step's pressure bound)", step=step, time=time, sample=name)
+        force = self.samples["forces"]
+        if force.size:
+            members = self.forces.member_count[len(self.forces.sensors):]
+            cap = SAMPLE_MARGIN * p_cap * np.repeat(members, self.scene.dim) * self.scene.dx ** (self.scene.dim - 1)
+            bad = np.flatnonzero(~(np.abs(force) <= cap))
+            if bad.size:
+                b = int(bad[0])
+                raise ResultError(f"force {self.forces.force_names[b]!r} read {force[b]:.3g} N, outside "
+                                  f"+-{cap[b]:.3g} N (the pressure bound over its wall particles' faces)",
+                                  step=step, time=time, sample=self.forces.force_names[b])
+
+    def _check_gauges(self, step: int, time: float):
+        """Gauges read NaN where no water reaches them, else a coordinate inside the domain."""
+        g = self.samples["gauges"]
+        if not g.size:
+            return
+        lo = float(np.min(self.grid.lo)) - self.scene.dx
+        hi = float(np.max(self.grid.hi)) + self.scene.dx
+        bad = np.flatnonzero(~np.isnan(g) & ~((g >= lo) & (g <= hi)))
+        if bad.size:
+            b = int(bad[0])
+            raise ResultError(f"gauge {self.gauges.names[b]!r} read {g[b]:.6g} m, outside the domain "
+                              f"[{lo:.6g}, {hi:.6g}] m", step=step, time=time, sample=self.gauges.names[b])
 
     def _move_paddle(self, t: float) -> float:
         """Place the paddle at S(t) with velocity U(t) and hand its acceleration to the wall rows of the PPE;
@@ -430,15 +538,20 @@ class Simulation:
                     break
                 stats = self.step()
                 if writer is not None:
+                    if self._out_new is not None:
+                        writer.add_out(self._out_new)
                     writer.add_step(stats, self.t, self.samples)
                     if self.t >= snap_next * (1 - 1e-12):
                         self._snapshot(writer)
                         snap_next = next_snapshot()
                 if meter is not None:
-                    meter.update(self.t, self.step_count, stats["cg_iters"])
+                    meter.update(self.t, self.step_count, stats["cg_iters"], **self.out_summary())
             if meter is not None:
-                meter.update(self.t, self.step_count, self.last_stats.get("cg_iters", 0), force=True)
+                meter.update(self.t, self.step_count, self.last_stats.get("cg_iters", 0), force=True,
+                             **self.out_summary())
         except BaseException as e:
+            if writer is not None and isinstance(e, WaterLossError) and self._out_new is not None:
+                writer.add_out(self._out_new)   # the particles whose leaving stopped the run
             if writer is not None:  # a SimulationError leaves the state it stopped in
                 writer.close(final=self.state_by_pid() if isinstance(e, SimulationError) else None, error=e)
             raise
@@ -475,11 +588,34 @@ class Simulation:
         for name in ("x", "v", "p"):
             pt.set_by_pid(name, snap[name])
         sim.t, sim.step_count, sim._u_max = snap["t"], snap["step"], snap["u_max"]
+        out = snap.get("out")
+        if out is not None and len(out["pid"]):  # the spray the run had taken out by its checkpoint stays out
+            sim._take_out_spray(int(snap["step"]), float(snap["t"]), pids=out["pid"])
+            sim.out = {key: np.asarray(out[key]) for key in sim.out}
+            sim._out_new = None
         every = float(_attrs.get("snapshot_every", math.nan))
         sim.resumed_snapshot_every = every if math.isfinite(every) else None
         return sim
 
+    def out_summary(self) -> dict:
+        """Spray taken out so far: {"out": particles, "out_fraction": of the water's mass}."""
+        n = len(self.out["pid"])
+        return {"out": n, "out_fraction": n / max(self.n_fluid, 1)}
+
     def state_by_pid(self) -> dict:
-        """Particle state in generation order: x, v, p, rho, kind."""
+        """Particle state in generation order: x, v, p, rho, kind. A particle taken out as spray keeps the position
+        and velocity it left with, p = 0 and rho = 0 (no density: it is in no sum); `self.out` says when."""
         pt = self.particles
-        return {name: pt.get_by_pid(name) for name in ("x", "v", "p", "rho", "kind")}
+        pid = pt.get("pid")
+        state = {}
+        for name in ("x", "v", "p", "rho", "kind"):
+            a = pt.get(name)
+            full = np.zeros((self.n,) + a.shape[1:], a.dtype)
+            full[pid] = a
+            state[name] = full
+        gone = self.out["pid"]
+        if len(gone):
+            state["x"][gone] = self.out["x"]
+            state["v"][gone] = self.out["v"]
+            state["kind"][gone] = Kind.FLUID
+        return state

@@ -12,7 +12,7 @@ from taisph.errors import (NonFiniteError, PairCapacityError, ParticleEscapeErro
                            RunawayError, TimeStepCollapseError)
 from taisph.kinds import Kind
 from taisph.simulation import Simulation
-from util import cli, small_tank
+from util import cli, fault_at, small_tank
 
 
 def test_run_file_round_trip_holds_scene_backend_steps_and_probes(tmp_path, backend):
@@ -110,17 +110,6 @@ def test_a_particle_faster_than_the_speed_limit_stops_the_run_and_is_named(tmp_p
     assert Simulation(taisph.scenes.dam_break(dim=2, dx=a / 10, t_end=0.3, speed_limit=0.0)).speed_cap == np.inf
 
 
-def _fault_at(sim, step, fault):
-    """Make `fault(sim)` happen just before step `step` of a run."""
-    plain = sim.step
-
-    def step_with_fault(dt=None):
-        if sim.step_count + 1 == step:
-            fault(sim)
-        return plain(dt)
-    sim.step = step_with_fault
-
-
 def _move(sim, index, to):
     x = sim.particles.x.to_numpy()
     x[index] = to
@@ -143,7 +132,7 @@ def test_a_run_that_goes_wrong_mid_run_keeps_its_checkpoints_and_resumes(tmp_pat
     it, and a run resumed from the last checkpoint goes on."""
     path = tmp_path / "fault.h5"
     sim = Simulation(small_tank(t_end=1.0))
-    _fault_at(sim, 30, fault)
+    fault_at(sim, 30, fault)
     with pytest.raises(error) as e:
         sim.run(out=path, snapshot_every=0.05)
     assert e.value.step == 30 and "at step 30, t = " in str(e.value)
@@ -159,43 +148,32 @@ def test_a_run_that_goes_wrong_mid_run_keeps_its_checkpoints_and_resumes(tmp_pat
 
 
 def test_a_solve_that_stops_making_progress_stops_before_the_cap(tmp_path, monkeypatch):
-    """The stagnation rule: a solve whose best residual has not fallen by 10 % within STAGNATION_WINDOW
-    iterations stops as stagnated, before the iteration cap, and the error names the unknown with the largest
-    residual. (With a window of 5 iterations and a tolerance Jacobi-preconditioned CG cannot reach in f64 the
-    small tank shows it at once; the multilevel preconditioner reaches it.)"""
+    """The stagnation rule: a solve whose best residual has not fallen by STAGNATION_FACTOR within
+    STAGNATION_WINDOW iterations stops as stagnated, before the iteration cap, and the error names the unknown
+    with the largest residual. The rule's own parameters make it certain on any CPU (where the f64 round-off
+    floor lies against cg_tol = 1e-14 is not): a factor of 0 counts no progress as enough, so the first solve
+    stops after exactly the window's 5 iterations."""
     monkeypatch.setattr(pressure, "STAGNATION_WINDOW", 5)
+    monkeypatch.setattr(pressure, "STAGNATION_FACTOR", 0.0)
     sim = Simulation(small_tank(cg_tol=1e-14, t_end=1.0, cg_preconditioner="jacobi"))
-    with pytest.raises(PressureSolveError, match=r"did not converge \(stagnation\) at step \d+") as e:
+    with pytest.raises(PressureSolveError, match=r"did not converge \(stagnation\) at step 1,") as e:
         sim.run(out=tmp_path / "stag.h5")
-    assert e.value.where["iterations"] < sim.scene.numerics.cg_max_iter
+    assert e.value.where["iterations"] == 5 < sim.scene.numerics.cg_max_iter
     assert "particle" in e.value.where and len(e.value.where["position"]) == 2
     assert taisph.read_run(tmp_path / "stag.h5").attrs["status"] == "error"
 
 
-def sealed_tank(numerics=None):
-    """0.8 m of water under a solid lid (2D, dx = 0.1 m): no free surface, so no Dirichlet particle."""
-    return Scene(name="lid", dim=2, dx=0.1, tank=Tank((0, 0), (0.8, 1.2)), fluid=(FluidBlock((0, 0), (0.8, 0.8)),),
-                 solids=(SolidBox((0, 0.8), (0.8, 1.2)),), t_end=0.5, numerics=numerics or Numerics())
-
-
-def test_a_singular_pressure_system_is_named_not_iterated_to_the_cap():
-    """Water sealed under a lid has no free surface, so no Dirichlet particle: the PPE is singular and its
-    source inconsistent. CG breaks down or stagnates long before its 2000-iteration cap, and says so."""
-    sc = sealed_tank()
-    with pytest.raises(PressureSolveError, match=r"did not converge \((breakdown|stagnation)\) at step 1") as e:
-        Simulation(sc).run()
-    assert e.value.where["iterations"] <= pressure.STAGNATION_WINDOW + 100
-    assert "particle" in e.value.where
-
-
 def test_water_cut_off_from_the_air_is_anchored_when_asked(tmp_path):
-    """isolated_water="anchor": the sealed tank's singular solve is repaired by setting one particle of the cut-off
-    water to p = 0 (the least dense, under the lid) and solving again; the run goes on and says so per step."""
+    """isolated_water="anchor": the sealed tank's water is found cut off from its graph before every solve (not
+    after a failed one, which depended on how CG's round-off went on a given CPU: issue 24), one particle of it
+    is set to p = 0 every step, and the run goes on with confirmed solves and a hydrostatic column below the
+    anchor."""
+    from test_guards import sealed_tank
     sc = sealed_tank(Numerics(isolated_water="anchor"))
     sim = Simulation(sc)
     sim.run(out=tmp_path / "lid.h5", max_steps=5)
     run = taisph.read_run(tmp_path / "lid.h5")
-    assert run.steps["anchored"][0] >= 1 and (run.steps["cg_residual"] <= sc.numerics.cg_tol).all()
+    assert (run.steps["anchored"] == 1).all() and (run.steps["cg_residual"] <= sc.numerics.cg_tol).all()
     p = sim.state_by_pid()["p"]
     assert np.isfinite(p).all() and p.max() > 0.5 * 1000 * 9.81 * 0.6  # a hydrostatic column below the anchor
 

@@ -127,3 +127,12 @@ def test_plate_scene_round_trips_through_json():
         warnings.simplefilter("ignore")
         sc = scenes.plate_impact(dim=3, dx=0.1, symmetry=True)
     assert Scene.from_json(sc.to_json()) == sc
+
+
+def test_a_block_two_spacings_thick_in_floating_point_is_accepted():
+    """0.6 - 0.4 = 0.19999999999999996 m is 2 dx at dx = 0.1 m, not under it: the thickness rule allows
+    round-off, as the solids' does (found by the guard fuzz)."""
+    sc = Scene(name="thin", dim=2, dx=0.1, tank=Tank((0, 0), (0.8, 1.0)), fluid=(FluidBlock((0, 0.4), (0.8, 0.6)),))
+    assert sc.fluid[0].size[1] < 0.2
+    with pytest.raises(ValueError, match="thin"):
+        Scene(name="thin", dim=2, dx=0.1, tank=Tank((0, 0), (0.8, 1.0)), fluid=(FluidBlock((0, 0.4), (0.8, 0.55)),))

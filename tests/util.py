@@ -19,6 +19,17 @@ def small_tank(**kw):
     return scenes.hydrostatic(dim=2, dx=0.1, depth=0.8, length=0.8, **kw)
 
 
+def fault_at(sim, step, fault):
+    """Make `fault(sim)` happen just before step `step` of a run."""
+    plain = sim.step
+
+    def step_with_fault(dt=None):
+        if sim.step_count + 1 == step:
+            fault(sim)
+        return plain(dt)
+    sim.step = step_with_fault
+
+
 def cli(*args, **kw):
     """`python -m taisph ARGS` in a subprocess, output captured."""
     env = dict(os.environ, TI_SKIP_VERSION_CHECK="ON")
