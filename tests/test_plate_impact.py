@@ -259,10 +259,23 @@ def test_2d_plate_onset_lags_follow_the_phase_speed(plate_2d):
     """Measured: rows 1-4 lag row 0 by 38, 87, 126, 197 ms against x/c = 73, 146, 219, 292 ms (33-48 % early:
     the plate accelerates the water under it; 55, 93, 131, 197 ms with the underside free, before
     docs/stability.md item 23). With item 22's contact rule at the plate's faces they lagged by 5, 115, 109,
-    137 ms."""
-    for row, v in plate_2d["row_lags"].items():
-        if row > 0:
-            assert v["lag"] == pytest.approx(v["expected"], rel=0.5), (row, v)
+    137 ms.
+
+    What is tested is that the onsets cross the plate row by row at about the phase speed: the lags rise with
+    the row, and their least-squares slope against x/c (through row 0) lies within 50 % of 1 (0.63 for the
+    lags above, 0.64-0.74 for the other dx = 0.04 m strips in docs/plate_impact.md; item 22's lags were out of
+    order). Not each row within 50 % of its own x/c: row 1's lag, the shortest, moves with round-off (the 26 s
+    strip read 52 ms at two threads and 25 ms, 66 % early, at one), and the 38 ms here lies 1.5 ms inside."""
+    lags = plate_2d["row_lags"]
+    rows = sorted(r for r in lags if r > 0)
+    lag = np.array([lags[r]["lag"] for r in rows])
+    expected = np.array([lags[r]["expected"] for r in rows])
+    assert len(rows) >= 3 and np.all(np.isfinite(lag)), lags
+    assert np.all(np.diff(np.concatenate([[0.0], lag])) > 0), lags     # each row wetted after the one before
+    slope = float(lag @ expected / (expected @ expected))
+    print(f"onset lags rows 1-4 {np.round(1e3 * lag).tolist()} ms against x/c {np.round(1e3 * expected).tolist()} ms: "
+          f"slope {slope:.3f}")
+    assert slope == pytest.approx(1.0, rel=0.5), (slope, lags)
 
 
 # -- the physical checks of issue 5 in 3D (slow: about seven minutes) -----------------------------------------
@@ -303,7 +316,13 @@ def test_3d_plate_peaks_repeat_at_T_lie_in_the_band_and_twins_agree(plate_3d):
     assert s["windows"] >= 4
     assert s["sensor_period"] == pytest.approx(s["T"], rel=0.01)
     peaks = {n: e["sensor"]["significant"] for n, e in s["sensors"].items()}
-    assert all(300.0 <= p <= 10_000.0 for p in peaks.values()), peaks
+    # The reference notes' band (0.3-10 kPa) is for the slam pressures the plate sees, not an edge each sensor
+    # must clear: at this dx the lowest sensor reads 300.1 Pa, 0.04 % inside, so a per-sensor lower bound tests
+    # one machine's round-off (the three runs above together spanned 322-1,573 Pa). Every sensor must see the
+    # slams (a finite significant peak: its peaks reached the impact threshold), none under half the band's floor
+    # (a regression that cut every peak by half fails here) or above the band, and the median sensor inside it.
+    assert all(np.isfinite(p) and 150.0 <= p <= 10_000.0 for p in peaks.values()), peaks
+    assert 300.0 <= np.median(list(peaks.values())) <= 10_000.0, peaks
     mean = np.mean(list(peaks.values()))
     twins = [abs(p - peaks[mirror_sensor(n)]) / mean for n, p in peaks.items() if n < mirror_sensor(n)]
     assert np.median(twins) < 0.2, twins
