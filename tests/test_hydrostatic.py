@@ -8,7 +8,9 @@ Measured facts these tests hold (docs/stability.md has the figures):
 - the corrected variant holds every bound for 10 s with the default density-source gain 1.5; with Eq. 11's gain
   of 1 a mode at the wall/surface corners grows from about 5 s (max speed about 0.05 m/s and the bed probe 10 %
   off by 10 s): a strict expected failure, which a fix turns into a pass that flags the test.
-- the standard variant (plain kernel gradient) blows up within 0.4 s with the same settings (strict xfail).
+- the standard variant (plain kernel gradient) blows up within 0.4 s with the same settings (strict xfail): it
+  throws its water over the walls, which is spray since issue 24, and stops by name when more than
+  Numerics.spray_limit (1 %) of it has left (WaterLossError at 1.02 s, AMD EPYC, 2026-12-21).
 """
 import math
 
@@ -101,7 +103,8 @@ def test_2d_half_step_predictor_meets_every_bound_for_ten_seconds():
     assert all(ok for ok, _ in b.values()), b
 
 
-@pytest.mark.xfail(strict=True, reason="standard ISPH (plain kernel gradient) blows up within 0.4 s here")
+@pytest.mark.xfail(strict=True, reason="standard ISPH (plain kernel gradient) blows up within 0.4 s here, throwing "
+                                        "its water over the walls (WaterLossError at about 1 s)")
 def test_2d_standard_variant_meets_every_bound_for_ten_seconds():
     b = report(Record(2, "standard", 10.0), 0.5, 10.0)
     assert all(ok for ok, _ in b.values()), b
