@@ -1,9 +1,10 @@
 """Spray that leaves the domain over the open top is taken out of the computation and accounted for.
 
-A tank is walled on every side but the top (Scene.tank), and the neighbour grid reaches Numerics.headroom times
-the tank's height above that top and one spacing past the walls' outer faces. A fluid particle thrown above the
-grid's top, or over a wall's rim and beyond the wall's outer face (outside the tank, where it can only fall
-further away), is spray: physics, not a fault. It is removed at the start of the next step, before the binning,
+A tank is walled on every side but the top (Scene.tank). A fluid particle thrown higher than Numerics.headroom
+times the tank's height above that top (the spray level), or over a wall's rim and beyond the wall's outer face
+(outside the tank, where it can only fall further away), is spray: physics, not a fault. The neighbour grid
+reaches one cell above the spray level and one spacing past the walls' outer faces, so spray stays inside it
+within the step it crosses them (a step moves a particle a fraction of a spacing). It is removed at the start of the next step, before the binning,
 and recorded (its generation index, the step and time, its position and velocity as it left). A particle that
 leaves the grid any other way went through a wall or the bed (a leak) and still stops the run with
 ParticleEscapeError; the run stops with WaterLossError once the water taken out passes Numerics.spray_limit of
@@ -18,12 +19,12 @@ from .kinds import Kind
 
 @ti.data_oriented
 class Outflow:
-    def __init__(self, particles, scene, grid_hi_top: float):
+    def __init__(self, particles, scene, spray_top: float):
         self.pt = particles
         self.dim = scene.dim
         layers = scene.wall_layers
         tank = scene.tank
-        self.top = float(grid_hi_top)             # m, the grid's top: above it a particle is spray
+        self.top = float(spray_top)               # m, the spray level: above it a particle is spray
         self.rim = float(tank.hi[-1])             # m, the walls' top
         outer_lo = [float(tank.lo[a]) - layers * scene.dx for a in range(scene.dim - 1)]
         outer_hi = [float(tank.hi[a]) + layers * scene.dx for a in range(scene.dim - 1)]

@@ -68,6 +68,7 @@ class Particles:
             raise ValueError(f"{n} particles exceed the capacity {self.capacity}")
         self.n[None] = n
         self.rows[None] = n
+        self.loaded = n   # the scene's particles as generated (rows shrinks when spray is taken out)
         pad = self.capacity - n
 
         def padded(a, fill=0):
@@ -97,9 +98,10 @@ class Particles:
         return getattr(self, name).to_numpy()[: self.rows[None]]
 
     def get_by_pid(self, name: str) -> np.ndarray:
-        """A property in the original particle order (as generated)."""
+        """A property in the original particle order (as generated), one row for every particle loaded; a particle
+        taken out of the fields (spray, taisph.outflow) reads 0 (Simulation.state_by_pid fills in its last state)."""
         a = self.get(name)
-        out = np.empty_like(a)
+        out = np.zeros((self.loaded,) + a.shape[1:], a.dtype)
         out[self.get("pid")] = a
         return out
 

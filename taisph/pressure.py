@@ -160,6 +160,7 @@ class PressureSolver:
         self.label = ti.field(ti.i32, shape=cap)
         self.key = ti.field(float, shape=cap)
         self.pick = ti.field(ti.i32, shape=cap)
+        self.spread_count = ti.field(ti.i32, shape=())
         self.eps = UNIT_ROUNDOFF["f64" if self.diag.dtype == ti.f64 else "f32"]
 
     # -- assembly -------------------------------------------------------------------------------------------
@@ -621,13 +622,17 @@ class PressureSolver:
         component has no fluid) is set to p = 0: an isolated body of water is at the pressure of the air
         around it. Call after `assemble` (it reads the pair coefficients)."""
         left = int(self._ground_seed(pairs))
-        sweeps = 0
-        while left > 0:
-            grounded = int(self._ground_spread(pairs))
-            sweeps += 1
+        sweeps, batch = 0, 1
+        while left > 0:   # batches of 1, 2, 4, ... passes between host reads (a GPU's pass moves about one hop)
+            self.spread_count[None] = 0
+            for _ in range(batch):
+                self._ground_spread(pairs)
+            sweeps += batch
+            grounded = int(self.spread_count[None])
             left -= grounded
             if grounded == 0:
                 break
+            batch = min(2 * batch, 64)
         if left == 0:
             return Isolation(sweeps=sweeps)
         self._label_init()
@@ -660,8 +665,8 @@ class PressureSolver:
         return left
 
     @ti.kernel
-    def _ground_spread(self, pairs: ti.template()) -> ti.i32:
-        """One pass: an unknown coupled to a grounded unknown is grounded; returns how many this pass grounded.
+    def _ground_spread(self, pairs: ti.template()):
+        """One pass: an unknown coupled to a grounded unknown is grounded; adds how many to spread_count.
         In place, from the top of the storage order down (cells are sorted by height and the surface grounds the
         water), so one pass carries the flag far; the flags only rise, so the fixed point is order-free."""
         grounded = 0
@@ -678,7 +683,7 @@ class PressureSolver:
                             self.grounded[i] = 1
                 if self.grounded[i]:
                     grounded += 1
-        return grounded
+        self.spread_count[None] += grounded
 
     @ti.kernel
     def _label_init(self):
@@ -749,9 +754,10 @@ class PressureSolver:
         for i in range(self.pt.rows[None]):
             if self.label[i] == i:
                 a = self.pick[i]
-                self.pt.unknown[a] = 0
-                self.pt.p[a] = 0.0
-                anchored += 1
+                if a < self.pt.rows[None]:   # a member always matches its component's least key
+                    self.pt.unknown[a] = 0
+                    self.pt.p[a] = 0.0
+                    anchored += 1
         return anchored
 
     # -- checks of the answer -------------------------------------------------------------------------------

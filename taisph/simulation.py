@@ -128,9 +128,13 @@ class Simulation:
             self.mirror = Mirror(pt, scene.tank.lo[1], self.r_list, serial=self.backend.arch == "cpu",
                                  room=num.mirror_room)
         hi = np.asarray(scene.tank.hi) + (layers + 1) * dx
-        hi[-1] = scene.tank.hi[-1] + num.headroom * scene.tank.size[-1]  # headroom above the open top
+        # headroom above the open top: spray above it is taken out (taisph.outflow) at a step's start; the grid
+        # reaches one cell higher, so spray that crosses that level within a step (its r*, binned again when it
+        # moved more than half the skin) is still inside the grid until the next step takes it out
+        spray_top = scene.tank.hi[-1] + num.headroom * scene.tank.size[-1]
+        hi[-1] = spray_top + self.r_list
         self.grid = CellGrid(pt, lo, hi, self.r_list)
-        self.outflow = Outflow(pt, scene, float(self.grid.hi[-1]))
+        self.outflow = Outflow(pt, scene, spray_top)
         self.n_fluid = int(data.n_fluid)
         # spray taken out (taisph.outflow): generation index, step, time, position and velocity as it left
         self.out = {"pid": np.zeros(0, np.int64), "step": np.zeros(0, np.int64), "t": np.zeros(0),
@@ -210,6 +214,7 @@ class Simulation:
 
     def step(self, dt: float | None = None) -> dict:
         k, t = self.step_count + 1, self.t
+        self._out_new = None
         if dt is None:
             dt = self.next_dt()
             self._check_dt(dt, k, t)
@@ -346,7 +351,8 @@ class Simulation:
             pair_fallbacks=info.symmetric_fallbacks, rebuilds=rebuilds, wall_held=held, particle_held=pheld,
             ghosts=self.mirror.n_ghost if self.mirror is not None else 0, folded=folded,
             out=n_out, out_total=len(self.out["pid"]),
-            anchored=iso.anchored, cut_off=iso.unknowns, cg_restarts=info.restarts,
+            anchored=iso.anchored, cut_off=iso.unknowns, graph_sweeps=iso.sweeps, cg_restarts=info.restarts,
+            cg_floor=info.floor,
             p_max=p_big,
             wall_neighbour=(c1 - c0) + (c3 - c2), wall_operators=(c2 - c1) + (c4 - c3) + (c6 - c5),
             wall_pressure=c5 - c4, wall_step=c6 - c0)
@@ -550,8 +556,8 @@ class Simulation:
                 meter.update(self.t, self.step_count, self.last_stats.get("cg_iters", 0), force=True,
                              **self.out_summary())
         except BaseException as e:
-            if writer is not None and isinstance(e, WaterLossError) and self._out_new is not None:
-                writer.add_out(self._out_new)   # the particles whose leaving stopped the run
+            if writer is not None and self._out_new is not None:
+                writer.add_out(self._out_new)   # taken out by the step that stopped: /final shows them out
             if writer is not None:  # a SimulationError leaves the state it stopped in
                 writer.close(final=self.state_by_pid() if isinstance(e, SimulationError) else None, error=e)
             raise
@@ -606,13 +612,7 @@ class Simulation:
         """Particle state in generation order: x, v, p, rho, kind. A particle taken out as spray keeps the position
         and velocity it left with, p = 0 and rho = 0 (no density: it is in no sum); `self.out` says when."""
         pt = self.particles
-        pid = pt.get("pid")
-        state = {}
-        for name in ("x", "v", "p", "rho", "kind"):
-            a = pt.get(name)
-            full = np.zeros((self.n,) + a.shape[1:], a.dtype)
-            full[pid] = a
-            state[name] = full
+        state = {name: pt.get_by_pid(name) for name in ("x", "v", "p", "rho", "kind")}
         gone = self.out["pid"]
         if len(gone):
             state["x"][gone] = self.out["x"]

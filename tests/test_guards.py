@@ -67,7 +67,7 @@ def test_each_cut_off_body_is_anchored_every_step(tmp_path):
     run = taisph.read_run(tmp_path / "basins.h5")
     assert (run.steps["anchored"] == 2).all()
     assert (run.steps["cut_off"] > 0).all()
-    assert (run.steps["cg_residual"] <= sc.numerics.cg_tol).all()
+    assert (run.steps["cg_residual"] <= np.maximum(sc.numerics.cg_tol, run.steps["cg_floor"])).all()
     state = sim.state_by_pid()
     fluid = state["kind"] == taisph.Kind.FLUID
     p, x = state["p"][fluid], state["x"][fluid]
@@ -166,7 +166,7 @@ def test_a_stop_the_true_residual_does_not_confirm_restarts_cg(monkeypatch):
     sim = Simulation(small_tank(t_end=1.0))
     st = sim.step()
     assert st["cg_restarts"] == 1
-    assert st["cg_residual"] <= sim.scene.numerics.cg_tol
+    assert st["cg_residual"] <= max(sim.scene.numerics.cg_tol, st["cg_floor"])
 
 
 def test_a_solve_the_true_residual_never_confirms_stops_by_name(monkeypatch):

@@ -32,7 +32,7 @@ def test_ppe_operator_is_symmetric_positive_definite_and_cg_matches_dense_solve(
     limit = 1e-8 if tol < 1e-6 else 1e-3
     assert np.linalg.norm(p_cg - p_np) / np.linalg.norm(p_np) < limit
     stats = sim.last_stats
-    assert stats["cg_iters"] > 0 and stats["cg_residual"] <= 1e-12
+    assert stats["cg_iters"] > 0 and stats["cg_residual"] <= max(1e-12, stats["cg_floor"])  # f32: its rounding
 
 
 def test_a_solve_that_cannot_converge_raises_with_step_and_residual():
@@ -82,7 +82,7 @@ def test_multilevel_preconditioner_is_symmetric_positive_definite_and_cg_with_it
     p_np = np.linalg.solve(A, b)
     limit = 1e-8 if tol < 1e-6 else 1e-3
     assert np.linalg.norm(p_cg - p_np) / np.linalg.norm(p_np) < limit
-    assert sim.last_stats["cg_residual"] <= 1e-12
+    assert sim.last_stats["cg_residual"] <= max(1e-12, sim.last_stats["cg_floor"])
 
 
 @pytest.mark.slow  # two 2,038-particle runs; the SPD and dense-solve test of the preconditioner stays in the default suite

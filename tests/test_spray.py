@@ -45,21 +45,21 @@ def _run_with(tmp_path, fault, at=5, t_end=0.15, spray_limit=0.05, **numerics):
 
 
 def test_a_particle_thrown_over_the_open_top_is_taken_out_and_the_run_goes_on(tmp_path):
-    """A fluid particle above the grid's top (headroom 0.5 of the tank's 1 m height) is spray: the next step takes
+    """A fluid particle above the spray level (headroom 0.5 of the tank's 1 m height above its top) is spray: the next step takes
     it out and records it, the run reaches its end, the run file's /out table and step columns say when and
     where, its final state keeps that place with rho = 0, and a SprayWarning is given once."""
     def throw(sim):
         i = int(_surface_fluid(sim)[0])
-        _put(sim, i, (0.4, sim.grid.hi[-1] + 0.05))
+        _put(sim, i, (0.4, sim.outflow.top + 0.05))
         return int(sim.particles.pid[i])
     sim, run, pid, caught = _run_with(tmp_path, throw)
     assert run.attrs["status"] == "complete"
     assert run.out["pid"].tolist() == [pid]
     assert run.out["step"].tolist() == [5] and run.out["t"][0] == pytest.approx(run.steps["t"][3])
-    assert run.out["x"][0, -1] > sim.grid.hi[-1]
+    assert run.out["x"][0, -1] > sim.outflow.top
     assert run.steps["out"].sum() == 1 and run.steps["out"][4] == 1
     assert (run.steps["out_total"][4:] == 1).all() and (run.steps["out_total"][:4] == 0).all()
-    assert run.final["rho"][pid] == 0 and run.final["x"][pid, -1] > sim.grid.hi[-1]
+    assert run.final["rho"][pid] == 0 and run.final["x"][pid, -1] > sim.outflow.top
     fluid = run.final["kind"] == Kind.FLUID
     assert (run.final["rho"][fluid] > 0).sum() == fluid.sum() - 1
     assert sum(issubclass(w.category, SprayWarning) for w in caught) == 1
@@ -78,7 +78,25 @@ def test_spray_flung_up_by_the_flow_leaves_by_itself(tmp_path):
     sim, run, pids, _ = _run_with(tmp_path, fling, t_end=0.3, headroom=0.0)
     assert run.attrs["status"] == "complete"
     assert sorted(run.out["pid"].tolist()) == pids
-    assert (run.out["x"][:, -1] >= sim.grid.hi[-1]).all()
+    assert (run.out["x"][:, -1] >= sim.outflow.top).all()
+
+
+def test_spray_that_crosses_the_top_within_a_step_is_still_spray(tmp_path):
+    """A particle rising through the spray level while the grid is binned again at r* within the step (forced
+    here by a second particle falling at 6 m/s, faster than the CFL speed, so every step re-bins): the grid
+    reaches a cell above that level, so the particle is inside it until the next step takes it out."""
+    def rise(sim):
+        a, b = _surface_fluid(sim, 2)
+        x, v = sim.particles.x.to_numpy(), sim.particles.v.to_numpy()
+        x[a], v[a] = (0.45, sim.outflow.top - 0.3), (0.0, 4.0)
+        x[b], v[b] = (0.15, sim.outflow.top - 0.05), (0.0, -6.0)
+        sim.particles.x.from_numpy(x)
+        sim.particles.v.from_numpy(v)
+        return int(sim.particles.pid[a])
+    sim, run, pid, _ = _run_with(tmp_path, rise, t_end=0.3)
+    assert run.attrs["status"] == "complete"
+    assert pid in run.out["pid"].tolist()
+    assert run.steps["rebuilds"][4:].sum() >= 5   # the steps re-bound at r* while it rose
 
 
 def test_spray_over_a_wall_rim_and_past_its_outer_face_is_spray(tmp_path):
