@@ -104,7 +104,7 @@ def init(arch: str = "auto", fp64: bool | None = None, *, threads: int | None = 
     # Taichi's control-flow-graph optimisation pass holds about 250 MiB while it compiles the cell walks (their
     # 27 unrolled cells) and the probes, memory glibc then keeps: with it off the first step's peak is that much
     # lower, compiling is faster (two compile-heavy test files: 111 s against 152 s) and the kernels run as fast,
-    # with results that differ at round-off only (docs/performance.md, "Memory, 2026-12-20").
+    # with results that differ at round-off only (docs/performance.md, "compile garbage, not particles").
     kwargs["cfg_optimization"] = False
     cache = os.environ.get("TAISPH_KERNEL_CACHE")
     kwargs["offline_cache"] = bool(cache)

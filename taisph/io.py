@@ -269,7 +269,7 @@ def _read_run(path) -> Run:
         except ValueError as e:
             raise ValueError(f"{path}: its scene does not parse ({e})") from e
         problem = scene.lattice_problem()
-        if problem:  # written before Scene refused such tanks (2026-12-15): readable, but say what it ran
+        if problem:  # written before Scene refused such tanks: readable, but say what it ran
             warnings.warn(f"{path}: {problem} (this run was made with that gap; rerun it with a whole-dx tank)",
                           UserWarning, stacklevel=3)
         steps = _series(f["steps"])

@@ -15,7 +15,7 @@ A fluid particle that a step carries across the plane is folded back at the next
 velocity reflected), as its twin would cross the other way; the run file counts them (`folded`).
 
 Against a wall at the plane (the scene cut there and closed by a tank wall), which extrapolates a hydrostatic
-pressure across the air gap under a plate and reads suction there (docs/stability.md item 20), a ghost reads
+pressure across the air gap under a plate and reads suction there (docs/stability.md), a ghost reads
 exactly what the water on the other side would.
 """
 

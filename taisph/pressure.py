@@ -761,46 +761,44 @@ class PressureSolver:
         return anchored
 
     # -- checks of the answer -------------------------------------------------------------------------------
+    @ti.func
+    def magnitude(self, f: ti.template(), i, unknowns: ti.template()):
+        """|f_i| with NaN and infinity read as the largest float; -1 where `unknowns` and i is no unknown."""
+        v = ti.abs(f[i])
+        if v != v or v > 3e38:
+            v = 3e38
+        if ti.static(unknowns):
+            if self.pt.unknown[i] == 0:
+                v = -1.0
+        return v
+
     @ti.kernel
-    def _largest(self) -> float:
-        """max |p| over the scene's particles, NaN counted as the largest float."""
-        big = 0.0
+    def _abs_max(self, f: ti.template(), unknowns: ti.template()) -> float:
+        big = -1.0
         for i in range(self.pt.rows[None]):
-            v = ti.abs(self.pt.p[i])
-            if v != v or v > 3e38:  # NaN or infinite
-                v = 3e38
-            ti.atomic_max(big, v)
+            ti.atomic_max(big, self.magnitude(f, i, unknowns))
         return big
 
     @ti.kernel
-    def _where_largest(self, big: float) -> ti.i32:
-        worst = -1
+    def _abs_argmax(self, f: ti.template(), big: float, unknowns: ti.template()) -> ti.i32:
+        at = -1
         for i in range(self.pt.rows[None]):
-            v = ti.abs(self.pt.p[i])
-            if v != v or v > 3e38:
-                v = 3e38
-            if v >= big:
-                ti.atomic_max(worst, i)
-        return worst
+            v = self.magnitude(f, i, unknowns)
+            if v >= 0.0 and v >= big:
+                ti.atomic_max(at, i)
+        return at
+
+    def largest(self, f, unknowns: bool = False) -> tuple[float, int]:
+        """(max |f_i| over the scene's particles, or over the unknowns only, and the storage index where it is;
+        NaN and infinity read as inf; (-1, -1) where there are none)."""
+        big = float(self._abs_max(f, unknowns))
+        return (math.inf if big >= 2.9e38 else big), int(self._abs_argmax(f, big, unknowns))
 
     def largest_pressure(self) -> tuple[float, int]:
         """(max |p| over the scene's particles, its storage index); NaN or infinity reads as inf."""
-        big = float(self._largest())
-        return (math.inf if big >= 2.9e38 else big), int(self._where_largest(big))
-
-    @ti.kernel
-    def _worst(self) -> ti.i32:
-        big = 0.0
-        for i in range(self.pt.rows[None]):
-            if self.pt.unknown[i]:
-                ti.atomic_max(big, ti.abs(self.r[i]))
-        worst = -1
-        for i in range(self.pt.rows[None]):
-            if self.pt.unknown[i] and ti.abs(self.r[i]) >= big:
-                ti.atomic_max(worst, i)
-        return worst
+        return self.largest(self.pt.p)
 
     def worst_row(self) -> int:
         """Storage index of the unknown with the largest residual |r_i| after a solve (-1 if none): where a
         failed solve went wrong."""
-        return int(self._worst())
+        return self.largest(self.r, unknowns=True)[1]

@@ -483,8 +483,7 @@ class Simulation:
         speed = np.linalg.norm(pt.get("v"), axis=1)
         speed[pt.get("kind") != Kind.FLUID] = -1.0
         i = int(np.argmax(speed))
-        raise error(message, step=step, time=time, particle=int(pt.pid[i]),
-                    position=tuple(round(float(c), 6) for c in pt.x[i].to_numpy()), speed=f"{speed[i]:.3g} m/s")
+        raise error(message, step=step, time=time, **self._where(i), speed=f"{speed[i]:.3g} m/s")
 
     def _check_finite(self, step, time, phase):
         bad = int(self.integ.bad_in[None]) or int(self.integ.bad[None])
@@ -492,8 +491,7 @@ class Simulation:
             i = bad - 1
             pt = self.particles
             raise NonFiniteError(f"a particle's state became NaN or infinite in the {phase}", step=step, time=time,
-                                 particle=int(pt.pid[i]), position=tuple(float(c) for c in pt.x[i].to_numpy()),
-                                 velocity=tuple(float(c) for c in pt.v[i].to_numpy()))
+                                 **self._where(i), velocity=tuple(float(c) for c in pt.v[i].to_numpy()))
 
     # -- a whole run ---------------------------------------------------------------------------------------
     def run(self, t_end: float | None = None, *, out=None, progress: bool = False, max_steps: int | None = None,
