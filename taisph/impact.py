@@ -17,7 +17,7 @@ that the impacts lie mid-window (the phase of the series' largest value). In eac
 A sensor reads a kernel-weighted mean over its support (2h across), so when the wetting front sweeps it at the
 phase speed c its pressure cannot rise and fall in less than about 2h/c, whatever the flow's own time scale.
 `plate_summary` gives that **support time** beside the sensors' median duration: where they agree the peaks are
-set by the resolution and grow as dx falls, while the impulses do not (README, plate impact).
+set by the resolution and grow as dx falls, while the impulses do not (docs/guide.md, the plate-impact case).
 
 The **significant peak pressure** (the paper: "the average value of the largest peak pressure") is defined
 here as the mean of the highest third of the per-wave peaks, like the significant wave height H1/3; with

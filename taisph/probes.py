@@ -10,7 +10,7 @@ projection (positions r*).
   grad_i W_ij (i: walls of the set, j: fluid), for the paper's sensor estimate (Eqs. 21-22) and for the force
   on a solid. Over a wall at least 2h thick, sum_i sum_j V_i V_j grad_i W_ij integrates to half the wetted
   area, so the pair sum with p_i + p_j gives p A for a uniform pressure p; Eq. (22) as printed (p_j alone)
-  would read p/2 (see README: departures).
+  would read p/2 (see docs/method.md: departures).
 - `LineSampler`: wave gauges and surge fronts from a histogram of fluid particles along a line (bins of dx):
   the value is the end of the water connected to the line's origin (the bed for a wave gauge, the back wall for
   a surge front), so a droplet or a patch beyond a dry gap longer than max_gap does not count.

@@ -279,7 +279,7 @@ def test_2d_plate_onset_lags_follow_the_phase_speed(plate_2d):
 
 
 # -- the physical checks of issue 5 in 3D (slow: about seven minutes) -----------------------------------------
-# The whole width 1.6 m at dx = 0.1 m to 12 s (four waves), the coarsest of the README's 3D resolution study.
+# The whole width 1.6 m at dx = 0.1 m to 12 s (four waves), the coarsest of the 3D resolution study (docs/guide.md).
 
 @pytest.fixture(scope="module")
 def plate_3d(tmp_path_factory):
@@ -335,7 +335,7 @@ def test_3d_plate_impacts_last_the_time_the_wetting_front_takes_to_cross_a_senso
     """A sensor averages over its kernel support, 2h across, so its pressure cannot rise and fall faster than
     the wetting front sweeps that support at the phase speed: impulse / peak is about 2h/c. Measured, the
     sensors' median: 0.85-1.01 times 2h/c in five 3D runs from dx = 0.1 to 0.05 m, over 12 s and 26 s
-    (0.90-0.99 at 0.1 m; README, plate impact). So the peaks grow as dx falls while the impulses do not. The
+    (0.90-0.99 at 0.1 m; docs/guide.md, the plate-impact case). So the peaks grow as dx falls while the impulses do not. The
     2D strips' impacts are sharper (0.61-0.86)."""
     _, s = plate_3d
     assert 0.75 < s["duration"] / s["support_time"] < 1.25, (s["duration"], s["support_time"])

@@ -26,7 +26,7 @@ def test_shepard_probes_read_hydrostatic_pressure_on_the_bed_and_a_side_wall(sti
     _, run = still
     late = run.t > 0.25
     d = 0.8
-    # bound: 2 % of rho g d (about 1.3 % of it is the half-spacing offset of the p = 0 surface, see README)
+    # bound: 2 % of rho g d (about 1.3 % of it is the half-spacing offset of the p = 0 surface, see docs/validation.md)
     assert np.abs(run.probes["bed"][late] / (RHO_G * d) - 1).max() < 0.02
     assert np.abs(run.probes["side"][late] - RHO_G * 0.5 * d).max() < 0.02 * RHO_G * d
     # both probes sit on a face: about half their kernel lies in water
