@@ -69,6 +69,22 @@ class Integrator:
                 self.pt.v[i] = ti.Vector.zero(float, self.dim)
 
     @ti.kernel
+    def keep_acc(self, out: ti.template()):
+        """out = acc for fluid particles (0 elsewhere)."""
+        for i in range(self.pt.rows[None]):
+            a = ti.Vector.zero(float, self.dim)
+            if self.pt.kind[i] == Kind.FLUID:
+                a = self.pt.acc[i]
+            out[i] = a
+
+    @ti.kernel
+    def displace(self, dr: ti.template()):
+        """r^{n+1} += dr for fluid particles (the density correction of source "projection": positions only)."""
+        for i in range(self.pt.rows[None]):
+            if self.pt.kind[i] == Kind.FLUID:
+                self.pt.x[i] += dr[i]
+
+    @ti.kernel
     def place_moving_walls(self, offset: float, speed: float) -> float:
         """Moving-wall (paddle) particles to x_rest + offset e_x with velocity speed e_x; returns the largest
         displacement."""

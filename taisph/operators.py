@@ -260,10 +260,13 @@ class Operators:
             out[i] = g
 
     @ti.kernel
-    def shift(self, pairs: ti.template(), coef: float, dt: float) -> float:
+    def shift(self, pairs: ti.template(), coef: float, dt: float, floor: float) -> float:
         """Fickian particle shifting (Lind et al. 2012; D = coef h |u_i| dt after Skillen et al. 2013):
         dr_i = -D grad C_i, grad C_i = sum_j V_j grad W_ij, the tangential part only at and next to the free
-        surface (Khayyer et al. 2017). Fluid positions move by dr_i; returns the largest |dr_i|."""
+        surface (Khayyer et al. 2017). |u_i| counts as no less than `floor` (m/s, Numerics.shifting_speed), so that
+        shifting also acts on water at rest, at a rate per second that does not depend on dt: it is what restores
+        the odd-even row modes that neither the divergence nor the density sees to first order (source
+        "projection", docs/stability.md). Fluid positions move by dr_i; returns the largest |dr_i|."""
         dmax = 0.0
         for i in range(self.pt.rows[None]):
             self.pt.acc[i] = ti.Vector.zero(float, self.dim)
@@ -276,7 +279,7 @@ class Operators:
                     gc += (self.mass / self.rho0) * self.grad_w(xi - self.pt.x[j])
                     if self.pt.kind[j] == Kind.FLUID and self.pt.unknown[j] == 0:
                         near_surface = True
-                dr = -coef * self.h * self.pt.v[i].norm() * dt * gc
+                dr = -coef * self.h * ti.max(self.pt.v[i].norm(), floor) * dt * gc
                 if near_surface:
                     nrm = gc.norm()
                     if nrm > 0:

@@ -111,7 +111,11 @@ class PressureSolver:
         self.ratio = float(free_surface_ratio)
         self.tol = float(tol)
         self.max_iter = int(max_iter)
-        self.mixed = source == "mixed"
+        self.projection = source == "projection"
+        self.mixed = source == "mixed" or self.projection   # both take the divergence of u*
+        # "projection": the density error is corrected by a second solve on the same matrix that moves positions
+        # only (correct_density); keep holds the pressure meanwhile
+        self.keep = ti.field(float, shape=particles.capacity) if self.projection else None
         self.carry = 1.0 - float(predictor_fraction)  # the part of the step the density source is carried over
         self.split = self.carry > 0.0
         self.relax = float(relaxation)
@@ -370,14 +374,11 @@ class PressureSolver:
                 if fb:
                     ti.atomic_add(self.fallbacks[None], 1)
                 if ti.static(self.mixed or self.split):
-                    g = g_w   # grad_i W_ij, as grad_w_cubic gives it
-                    if ti.static(self.corrected):
-                        g = self.pt.L[i] @ g
                     vj = self.pt.v[j]
                     if ti.static(self.mixed):
                         if wall_j:
                             vj += dt * self.gravity
-                    div += self.mass / self.rho_eff(j) * (vj - self.pt.v[i]).dot(g)
+                    div += self.divergence_term(i, j, g_w, vj - self.pt.v[i])
             self.diag[i] = dsum
             rhs = 0.0
             if self.pt.unknown[i]:
@@ -386,7 +387,12 @@ class PressureSolver:
                     if self.pt.kind[i] == Kind.MOVING_WALL:  # Adami et al. 2012: p_w from rho0 (g - a_w)
                         rhs -= self.rho0_ * ext_acc
                 else:
-                    if ti.static(self.mixed):
+                    if ti.static(self.projection):
+                        # Cummins & Rudman 1999's divergence-free projection: the pressure makes u^{n+1}
+                        # divergence-free and no more; the density error is corrected in positions only
+                        # (density_rhs), so it never enters p or u (Eq. 11 puts it in both, scaled by 1/dt^2)
+                        rhs = -div / dt
+                    elif ti.static(self.mixed):
                         excess = self.pt.rho_n[i] - self.pt.rho_ref[i]
                         rhs = self.relax * excess / (self.pt.rho_ref[i] * dt * dt) - div / dt
                     else:
@@ -404,6 +410,57 @@ class PressureSolver:
                     if ti.static(self.hydro_consistent):
                         rhs += ext
             self.b[i] = rhs
+
+    @ti.kernel
+    def density_rhs(self, gain: float):
+        """b of the density correction (source "projection"): gain (rho^n - rho_ref) / rho_ref on fluid unknowns, 0
+        on wall rows (an extrapolated wall takes the mean of its fluid neighbours, no hydrostatic step). With the
+        same matrix A, the solution psi gives the displacement dr = -grad(psi)/rho (the pressure-acceleration
+        operator applied to psi) whose divergence removes that fraction of the density error: Hu & Adams
+        2007's density correction of positions, which leaves velocity and pressure alone."""
+        for i in range(self.pt.rows[None]):
+            rhs = 0.0
+            if self.pt.unknown[i] and self.pt.kind[i] == Kind.FLUID:
+                # rho^n, at the positions the step started from: rho* at r* also holds the predictor's excursion
+                # (u* carries dt g into the bed), which the projection has already undone in u^{n+1}
+                rhs = gain * (self.pt.rho_n[i] - self.pt.rho_ref[i]) / self.pt.rho_ref[i]
+            self.b[i] = rhs
+
+    @ti.kernel
+    def _swap_keep(self):
+        for i in range(self.pt.n[None]):
+            a = self.pt.p[i]
+            self.pt.p[i] = self.keep[i]
+            self.keep[i] = a
+
+    def solve_density(self, pairs, gain: float) -> SolveInfo:
+        """Solve A psi = density_rhs(gain) into particles.p, the pressure kept aside (restore_pressure brings it
+        back); psi starts from zero."""
+        self._swap_keep()
+        self.pt.p.fill(0.0)
+        self.density_rhs(gain)
+        return self.solve(pairs)
+
+    def restore_pressure(self):
+        self._swap_keep()
+
+    @ti.func
+    def divergence_term(self, i, j, g_w, dv):
+        """The pair's part of div u_i = sum_j V_j (u_j - u_i).L_i grad W_ij, g_w = grad_i W_ij, dv = u_j - u_i.
+        With source "projection" a wall neighbour counts with its normal approach only, (dv.n) n: a free-slip
+        wall. On a flat wall the tangential part cancels by symmetry in the plain gradient, but not in
+        L_i grad W next to a surge tip, where it made a spurious divergence of order u/h (docs/stability.md)."""
+        g = g_w
+        if ti.static(self.corrected):
+            g = self.pt.L[i] @ g
+        if ti.static(self.projection):
+            if self.pt.kind[j] != Kind.FLUID:
+                f = self.pt.face[j]
+                depth = f.norm()
+                if depth > 0.0:
+                    n = f / depth
+                    dv = dv.dot(n) * n
+        return self.mass / self.rho_eff(j) * dv.dot(g)
 
     # -- matrix-free operator -----------------------------------------------------------------------------
     @ti.func

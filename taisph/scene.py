@@ -52,12 +52,12 @@ def _vec(name: str, value, dim: int | None = None) -> tuple[float, ...]:
 CHOICES = {
     "pressure_gradient": ("hybrid", "symmetric", "difference"),
     "wall_rows": ("extrapolated", "fluid"),
-    "source": ("density", "mixed"),
+    "source": ("density", "mixed", "projection"),
     "position_update": ("trapezoid", "euler"),
     "wall_wet": ("fluid", "contact"),
     "free_surface": ("density", "divergence", "geometric"),
     "isolated_water": ("error", "anchor"),
-    "predictor": ("full", "half"),
+    "predictor": ("full", "half", "none"),
     "pressure_guess": ("previous", "extrapolated", "zero"),
     "cg_preconditioner": ("jacobi", "multilevel"),
     "neighbour_list": ("verlet", "direct"),
@@ -380,10 +380,15 @@ class Numerics:
     #                                     "half" (r* = r^n + dt u*/2, the density source carried on to the full
     #                                     step by div u*): "full" damps a wave by (pi/2) omega dt per period
     shifting: float = 4.0               # particle-shifting coefficient A (0: off; Skillen et al. 2013 use 1-6)
+    shifting_speed: float = 0.0         # shifting's |u| counts as at least this many sqrt(g h) (0: Skillen's
+    #                                     D = A h |u| dt, nothing at rest; operators.shift)
     artificial_viscosity: float = 0.0   # alpha of Scene.nu_artificial = alpha h sqrt(g d) (0: off)
     hydrostatic_consistency: bool = True  # add sum_j c_ij rho0 g.x_ij to fluid rows (exact hydrostatics)
-    source: str = "density"             # PPE source: "density" (Eq. 11) or "mixed" (div u*/dt + relaxed Eq. 11)
-    density_relaxation: float = 1.5     # gain beta of the density source (1 = Eq. 11; see pressure.assemble)
+    source: str = "density"             # PPE source: "density" (Eq. 11), "mixed" (div u*/dt + relaxed Eq. 11) or
+    #                                     "projection" (div u*/dt; the density error corrected in positions only)
+    density_relaxation: float = 1.5     # gain beta of the density source (1 = Eq. 11; see pressure.assemble); with
+    #                                     "projection" the fraction of the density error its position correction
+    #                                     removes each step (pressure.density_rhs)
     skin_factor: float = 0.4            # neighbour-list skin, in units of h
     headroom: float = 0.5               # the grid reaches this * the tank's height above its open top: spray
     #                                     above it, or over a wall's rim and past its outer face, is taken out
@@ -412,6 +417,9 @@ class Numerics:
         if self.predictor == "half" and self.source != "density":
             raise ValueError("predictor='half' carries the density source on by div u*: it needs source='density' "
                              f"(got source={self.source!r})")
+        if self.predictor == "none" and self.source != "projection":
+            raise ValueError("predictor='none' solves the pressure at r^n: only source='projection' (a divergence-free "
+                             f"velocity) is consistent with it (got source={self.source!r})")
         if self.wall_wet == "contact" and self.wall_rows != "extrapolated":
             raise ValueError("wall_wet='contact' classifies extrapolated wall rows: it needs wall_rows='extrapolated'")
         for name, allowed in CHOICES.items():
@@ -455,7 +463,7 @@ class Numerics:
         if not (isinstance(self.mirror_room, (int, float)) and 1 <= self.mirror_room < math.inf):
             raise ValueError(f"Numerics.mirror_room={self.mirror_room!r} must be a finite number >= 1 (room for that "
                              f"times the first step's mirror ghosts)")
-        for name in ("density_relaxation", "wall_wet_ratio", "shifting", "artificial_viscosity", "headroom"):
+        for name in ("density_relaxation", "wall_wet_ratio", "shifting", "shifting_speed", "artificial_viscosity", "headroom"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and 0 <= v < math.inf):
                 raise ValueError(f"Numerics.{name}={v!r} must be a finite number >= 0")

@@ -103,6 +103,46 @@ def dam_break(dim: int = 2, a: float = 0.146, dx: float | None = None, width: fl
                  material=material or Fluid(), numerics=numerics, t_end=t_end)
 
 
+
+# The far-wall pressure sensors of Marrone et al. (2011) / De Courcy et al. (2024): heights (m) above the bed
+MARRONE_SENSORS = (("P1", 0.006), ("P2", 0.030), ("P3", 0.060), ("P4", 0.160))
+
+
+def dam_break_wall(dim: int = 2, H: float = 0.6, dx: float | None = None, t_end: float | None = None,
+                   variant: str = "corrected", numerics: Numerics | None = None, material: Fluid | None = None,
+                   **numerics_overrides) -> Scene:
+    """The dam break of Zhou et al. (1999) / Marrone et al. (2011): a column 2H wide and H high (H = 0.6 m) at
+    the left of a tank 5.366H long (rounded to whole spacings) and 3H high, whose surge hits the far wall.
+
+    Probes P1-P4 sit on the far wall at 6, 30, 60 and 160 mm above the bed (the sensors of Marrone et al. 2011,
+    scaled with H), reading the pressure at the face; their reference is the incompressible delta-SPH of
+    De Courcy et al. 2024 at H/dx = 400 (tests/data/decourcy_2024_P*.csv, p/(rho g H) against t sqrt(g/H)).
+    Front `front`: the surge front on the bed. dx defaults to H/40; t_end to t sqrt(g/H) = 7.
+    """
+    if dim != 2:
+        raise ValueError(f"dim={dim!r}: the Zhou/Marrone dam break is a 2D case (dim=2)")
+    _finite(H=H, dx=dx, t_end=t_end)
+    if not H > 0:
+        raise ValueError(f"H={H!r} must be a positive column height (m)")
+    dx = H / 40 if dx is None else dx
+    if not (isinstance(dx, (int, float)) and 0 < dx <= H / 10):
+        raise ValueError(f"dx={dx!r} must resolve the column H = {H} m with at least 10 particles: use dx <= {H / 10:g}")
+    for name, side in (("column height H", H), ("column width 2H", 2 * H)):
+        if whole_spacings(side, dx) is None:
+            raise ValueError(f"dx={dx!r}: the {name} = {side:g} m is no whole number of spacings; use dx = H / n, "
+                             f"e.g. H / {max(10, round(H / dx))} = {H / max(10, round(H / dx)):.6g} m")
+    length = round(5.366 * H / dx) * dx
+    g = (material or Fluid()).g
+    if t_end is None:
+        t_end = 7.0 / (g / H) ** 0.5 if g > 0 else 1.0
+    numerics = _numerics(numerics, variant, numerics_overrides)
+    tank = Tank(lo=(0.0, 0.0), hi=(length, 3 * H))
+    column = FluidBlock(lo=(0.0, 0.0), hi=(2 * H, H))
+    probes = tuple(PressureProbe(name, (length, z / 0.6 * H)) for name, z in MARRONE_SENSORS)
+    return Scene(name="dam_break_wall", dim=2, dx=dx, tank=tank, fluid=(column,), probes=probes,
+                 fronts=(SurgeFront("front", origin=0.0),), material=material or Fluid(), numerics=numerics,
+                 t_end=t_end)
+
 # Gauges for separating incident and reflected waves sit at these fractions of a wavelength from the first one
 # (Mansard & Funke 1980: x12 ~ L/10, L/6 < x13 < L/3, x13 not L/5 or 3L/10).
 REFLECTION_SPACING = (0.0, 0.1, 0.25)
@@ -378,6 +418,8 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
 SCENES = {
     "hydrostatic": (hydrostatic, "still water in a tank; probe 'bed' against p = rho g d"),
     "dam_break": (dam_break, "a x 2a water column collapsing on a dry bed; front 'front' against Martin & Moyce"),
+    "dam_break_wall": (dam_break_wall, "Zhou/Marrone dam break, 2H x H column; far-wall probes P1-P4 against "
+                                       "De Courcy et al. 2024"),
     "wave_flume": (wave_flume, "regular waves from a piston paddle; gauges along the flume against linear theory"),
     "plate_impact": (plate_impact, "regular waves slamming a horizontal plate 0.3H above still water; 25 sensors"),
 }

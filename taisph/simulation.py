@@ -38,7 +38,7 @@ from .pressure import PressureSolver
 from .probes import ForceSampler, LineSampler, ProbeSampler, warn_probes
 from .scene import Scene
 
-PREDICTOR_FRACTION = {"full": 1.0, "half": 0.5}  # r* = r^n + fraction dt u* (Numerics.predictor)
+PREDICTOR_FRACTION = {"full": 1.0, "half": 0.5, "none": 0.0}  # r* = r^n + fraction dt u* (Numerics.predictor)
 PAIR_MARGIN = 1.3  # pair capacity over the lattice neighbour count (room for compression and disorder)
 SAMPLE_MARGIN = 4.0  # sensors and force gauges: their kernel-sum weights over the pressure bound
 
@@ -166,6 +166,11 @@ class Simulation:
         # scratch of the particle contact rule (its Jacobi pass), allocated only where the rule is on
         self.contact_du = ti.Vector.field(dim, float, shape=pt.capacity) if num.particle_contact > 0 else None
         self.integ = Integrator(pt, self.gravity, num.position_update)
+        # source "projection": the density correction's displacement (PressureSolver.density_rhs)
+        self.dr = ti.Vector.field(dim, float, shape=pt.capacity) if num.source == "projection" else None
+        if self.dr is not None and scene.mirror:
+            raise ValueError("Numerics.source='projection' does not support a mirror plane yet (Scene.mirror=True): "
+                             "use source='density', or model the whole width")
         self.probes = ProbeSampler(pt, self.grid, scene.probes, h=self.h, gravity=self.gravity, mass=data.mass)
         self.forces = ForceSampler(pt, scene, data, h=self.h, mass=data.mass, rho0=scene.material.rho0)
         self.gauges = LineSampler(pt, scene)
@@ -297,7 +302,8 @@ class Simulation:
                                      iterations=info.iterations, residual=f"{info.residual:.3e}",
                                      tolerance=num.cg_tol, unknowns=info.unknowns,
                                      **self._where(ppe.worst_row()))
-        u_star = dmax / (PREDICTOR_FRACTION[num.predictor] * dt)  # the predictor's fastest particle
+        fraction = PREDICTOR_FRACTION[num.predictor]
+        u_star = dmax / (fraction * dt) if fraction > 0 else self._u_max  # the predictor's fastest particle
         p_cap = self.pressure_cap(max(self._u_max, u_star))
         p_big, worst = ppe.largest_pressure()
         if not p_big <= p_cap:
@@ -315,6 +321,19 @@ class Simulation:
         if k == 1:
             warn_probes(self.scene, self.probes.last_wet)
         self._check_samples(k, t + dt, p_cap)
+        density_cg = 0
+        if self.dr is not None:   # source "projection": the density error is corrected in positions only
+            dinfo = ppe.solve_density(self.pairs, num.density_relaxation)
+            if not dinfo.converged:
+                raise PressureSolveError(f"the density correction's solve did not converge ({dinfo.reason})",
+                                         step=k, time=t + dt, iterations=dinfo.iterations,
+                                         residual=f"{dinfo.residual:.3e}", **self._where(ppe.worst_row()))
+            density_cg = dinfo.iterations
+            mirror.sync("p")
+            ops.pressure_acceleration(self.pairs)   # -grad(psi)/rho: the displacement itself
+            integ.keep_acc(self.dr)
+            ppe.restore_pressure()
+            mirror.sync("p")
         ops.pressure_acceleration(self.pairs)
         held = 0
         if num.wall_contact > 0 or num.plate_contact > 0 or num.plate_top_contact > 0:
@@ -326,6 +345,8 @@ class Simulation:
             pheld = int(ops.particle_contact(self.pairs, dt, self.scene.numerics.particle_contact * self.scene.dx,
                                              self.contact_du))
         integ.corrector(dt)
+        if self.dr is not None:
+            integ.displace(self.dr)
         self._check_finite(k, t + dt, "corrector")
         if self.scene.damping is not None:
             dz = self.scene.damping
@@ -335,7 +356,8 @@ class Simulation:
         self.samples["gauges"] = self.gauges.sample()
         self._check_gauges(k, t + dt)
         if self.scene.numerics.shifting > 0:
-            ops.shift(self.candidates, self.scene.numerics.shifting, dt)
+            ops.shift(self.candidates, self.scene.numerics.shifting, dt,
+                      self.scene.numerics.shifting_speed * math.sqrt(self.scene.material.g * self.h))
             mirror.sync("x")
         ti.sync()
         c6 = _time.perf_counter()
@@ -352,7 +374,7 @@ class Simulation:
             ghosts=self.mirror.n_ghost if self.mirror is not None else 0, folded=folded,
             out=n_out, out_total=len(self.out["pid"]),
             anchored=iso.anchored, cut_off=iso.unknowns, graph_sweeps=iso.sweeps, cg_restarts=info.restarts,
-            cg_floor=info.floor,
+            cg_floor=info.floor, density_cg=density_cg,
             p_max=p_big,
             wall_neighbour=(c1 - c0) + (c3 - c2), wall_operators=(c2 - c1) + (c4 - c3) + (c6 - c5),
             wall_pressure=c5 - c4, wall_step=c6 - c0)

@@ -309,7 +309,7 @@ def shifting_cost(*, n: int = 40, T: float = 1.0, steps: int = 40) -> dict:
         stats = sim.step()
         ti.sync()
         c0 = _time.perf_counter()
-        sim.ops.shift(sim.candidates, 0.0, stats["dt"])
+        sim.ops.shift(sim.candidates, 0.0, stats["dt"], 0.0)
         ti.sync()
         shift_ms.append(1e3 * (_time.perf_counter() - c0))
         step_ms.append(1e3 * stats["wall_step"])
@@ -358,3 +358,56 @@ def standing_wave(*, dx: float = 0.04, amplitude: float = 0.0625, periods: float
     slopes = [np.polyfit(tp[s::2], np.log(ap[s::2]), 1)[0] for s in (0, 1) if len(tp[s::2]) >= 2]
     decay = 1 - math.exp(float(np.mean(slopes)) * T)
     return dict(T=T, decay_per_period=decay, peaks=peaks, dt=float(np.median(np.diff(t))), particles=sim.n)
+
+
+def step_jacobian(sim, dt: float, *, eps: float = 1e-7) -> dict:
+    """The finite-difference Jacobian of one step of `sim` (a Simulation) at its current state, over every fluid
+    particle's position and velocity, with the time step fixed at `dt` (s).
+
+    Each column is a central difference of two steps from the state perturbed by +-eps (m; velocities by eps/dt,
+    so that both halves are scaled alike); the state is restored before each step and after the last. CG should
+    be tight (Numerics.cg_tol ~ 1e-12) so that the map is smooth, and shifting off or at rest (its D ~ |u| has no
+    derivative at u = 0). Returns the eigenvalues of the scaled Jacobian, the largest modulus, the growth rate
+    sigma = ln|lambda|_max / dt (1/s, a mode's growth per simulated second), the number of growing modes
+    (|lambda| > 1 + 1e-9), the Jacobian itself and the fluid particles' positions (generation order). A growth
+    per step that stays when dt halves is a per-step mechanism (its rate per second doubles); a rate per second
+    that stays is one in physical time."""
+    pt = sim.particles
+    base = {name: pt.get_by_pid(name) for name in ("x", "v", "p")}
+    t0, k0, u0, dt_last = sim.t, sim.step_count, sim._u_max, sim._dt_last
+    kind = pt.get_by_pid("kind")
+    fl = np.flatnonzero(kind == Kind.FLUID)
+    nf, dim = len(fl), sim.scene.dim
+
+    def put(s):
+        x, v = base["x"].copy(), base["v"].copy()
+        x[fl] = s[: dim * nf].reshape(nf, dim)
+        v[fl] = s[dim * nf:].reshape(nf, dim)
+        pt.set_by_pid("x", x)
+        pt.set_by_pid("v", v)
+        pt.set_by_pid("p", base["p"])
+        sim.t, sim.step_count, sim._u_max, sim._dt_last = t0, k0, u0, dt_last
+
+    def take():
+        return np.concatenate([pt.get_by_pid("x")[fl].ravel(), pt.get_by_pid("v")[fl].ravel()])
+
+    s0 = np.concatenate([base["x"][fl].ravel(), base["v"][fl].ravel()])
+    scale = np.ones(len(s0))
+    scale[dim * nf:] = 1.0 / dt
+    J = np.zeros((len(s0), len(s0)))
+    for c in range(len(s0)):
+        e = eps * scale[c]
+        cols = []
+        for sign in (1.0, -1.0):
+            s = s0.copy()
+            s[c] += sign * e
+            put(s)
+            sim.step(dt)
+            cols.append(take())
+        J[:, c] = (cols[0] - cols[1]) / (2 * e)
+    put(s0)
+    Jn = J * scale[None, :] / scale[:, None]
+    lam = np.linalg.eigvals(Jn)
+    big = float(np.abs(lam).max())
+    return dict(dt=dt, eigenvalues=lam, lambda_max=big, sigma=math.log(big) / dt,
+                growing=int(np.sum(np.abs(lam) > 1 + 1e-9)), jacobian=Jn, x=base["x"][fl])

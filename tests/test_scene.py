@@ -136,3 +136,22 @@ def test_a_block_two_spacings_thick_in_floating_point_is_accepted():
     assert sc.fluid[0].size[1] < 0.2
     with pytest.raises(ValueError, match="thin"):
         Scene(name="thin", dim=2, dx=0.1, tank=Tank((0, 0), (0.8, 1.0)), fluid=(FluidBlock((0, 0.4), (0.8, 0.55)),))
+
+
+def test_the_marrone_dam_break_scene_has_its_sensors_on_the_far_wall_and_refuses_a_dx_off_the_column():
+    import math
+
+    sc = scenes.dam_break_wall(dx=0.6 / 40)
+    length = sc.tank.hi[0]
+    assert abs(length - 5.366 * 0.6) <= 0.5 * sc.dx + 1e-12      # 5.366 H, rounded to whole spacings
+    assert sc.tank.size[0] / sc.dx == pytest.approx(round(sc.tank.size[0] / sc.dx), abs=1e-9)
+    assert sc.fluid[0].hi == pytest.approx((1.2, 0.6))
+    assert [p.name for p in sc.probes] == ["P1", "P2", "P3", "P4"]
+    assert [p.position for p in sc.probes] == [pytest.approx((length, z)) for z in (0.006, 0.03, 0.06, 0.16)]
+    assert sc.t_end == pytest.approx(7.0 / math.sqrt(9.81 / 0.6))
+    with pytest.raises(ValueError, match="no whole number of spacings"):
+        scenes.dam_break_wall(dx=0.6 / 40.5)
+    with pytest.raises(ValueError, match="2D case"):
+        scenes.dam_break_wall(dim=3)
+    with pytest.raises(ValueError, match="source="):
+        scenes.dam_break_wall(source="implicit")

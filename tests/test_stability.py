@@ -254,3 +254,43 @@ def test_geometric_free_surface_detector_marks_the_reference_surface_of_still_wa
     ref = S.geometric_surface(dict(x=x, kind=kind), sc.dx)
     assert ref.sum() == (fluid & (x[:, -1] > 0.37)).sum() > 0
     assert np.array_equal(unknown[fluid] == 0, ref)
+
+
+def test_the_step_jacobian_predicts_the_step_from_a_small_perturbation():
+    """stability.step_jacobian on a 4 x 4 block of still water: J delta matches the change of one step from a
+    random perturbation delta (positions 1e-6 m, velocities 1e-6 m / dt), to well under its own size, and the
+    state is left as it was found."""
+    from taisph import scenes
+    from taisph.simulation import Simulation
+
+    sim = Simulation(scenes.hydrostatic(dim=2, dx=0.04, depth=0.16, length=0.16, cg_tol=1e-12, shifting=0))
+    dt = 0.075 * math.sqrt(sim.h / 9.81)
+    before = sim.state_by_pid()
+    jac = S.step_jacobian(sim, dt)
+    after = sim.state_by_pid()
+    assert np.array_equal(before["x"], after["x"]) and np.array_equal(before["v"], after["v"])
+    fl = np.flatnonzero(before["kind"] == Kind.FLUID)
+    nf = len(fl)
+    scale = np.concatenate([np.ones(2 * nf), np.full(2 * nf, 1 / dt)])
+    rng = np.random.default_rng(3)
+    delta = 1e-6 * rng.standard_normal(4 * nf)   # scaled units: m, and m per dt
+
+    def step_from(d):
+        s = np.concatenate([before["x"][fl].ravel(), before["v"][fl].ravel()]) + d * scale
+        x, v = before["x"].copy(), before["v"].copy()
+        x[fl], v[fl] = s[:2 * nf].reshape(nf, 2), s[2 * nf:].reshape(nf, 2)
+        sim.particles.set_by_pid("x", x)
+        sim.particles.set_by_pid("v", v)
+        sim.particles.set_by_pid("p", before["p"])
+        sim.step(dt)
+        st = sim.state_by_pid()
+        return np.concatenate([st["x"][fl].ravel(), st["v"][fl].ravel()]) / scale
+
+    t0, k0 = sim.t, sim.step_count
+    f0 = step_from(np.zeros_like(delta))
+    sim.t, sim.step_count = t0, k0
+    f1 = step_from(delta)
+    predicted = jac["jacobian"] @ delta
+    assert np.linalg.norm((f1 - f0) - predicted) < 0.05 * np.linalg.norm(predicted)
+    assert jac["jacobian"].shape == (4 * nf, 4 * nf)
+    assert jac["sigma"] == pytest.approx(math.log(jac["lambda_max"]) / dt)
