@@ -17,7 +17,7 @@ from .kinds import Kind
 class Operators:
     def __init__(self, particles, *, h: float, mass: float, variant: str, eta_factor: float,
                  cond_max: float, nu: float, pressure_gradient: str = "hybrid", rho0: float = 1000.0,
-                 nu_artificial: float = 0.0):
+                 nu_artificial: float = 0.0, constant_density: bool = False):
         self.pt = particles
         self.dim = particles.dim
         self.h = float(h)
@@ -27,6 +27,8 @@ class Operators:
         self.corrected = variant == "corrected"
         self.difference = pressure_gradient == "difference"
         self.hybrid = pressure_gradient == "hybrid"
+        # source "projection": the pressure force divides by rho0, not by the summation density
+        self.constant_density = bool(constant_density)
         self.eta2 = (eta_factor * h) ** 2
         self.cond_max = float(cond_max)
         self.nu = float(nu)
@@ -149,7 +151,13 @@ class Operators:
                 for k in range(pairs.start[i], pairs.start[i + 1]):
                     j = pairs.j[k]
                     g = self.grad_w_tilde(i, xi - self.pt.x[j])
-                    if ti.static(self.difference):
+                    if ti.static(self.constant_density):
+                        # -(1/rho0) sum_j V_j (p_j - p_i) L_i grad W_ij, V_j = m / rho_j as in L_i (exact for a
+                        # linear p): the summation density at r* still holds the predictor's excursion (the
+                        # bed row of still water reads 1.038 rho0 at dt = 12.9 ms), and dividing the
+                        # hydrostatic gradient by it made that row sink at 0.037 g (docs/stability.md)
+                        a -= self.mass / (self.rho_of(j) * self.rho0) * (self.pt.p[j] - pi) * g
+                    elif ti.static(self.difference):
                         a -= self.mass / (self.rho_of(j) * rhoi) * (self.pt.p[j] - pi) * g
                     elif ti.static(self.hybrid):
                         if self.pt.unknown[i]:

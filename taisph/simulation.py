@@ -150,7 +150,7 @@ class Simulation:
         self.ops = Operators(pt, h=self.h, mass=data.mass, variant=num.variant, eta_factor=num.eta_factor,
                              cond_max=num.correction_cond_max, nu=scene.material.nu,
                              nu_artificial=scene.nu_artificial, pressure_gradient=num.pressure_gradient,
-                             rho0=scene.material.rho0)
+                             rho0=scene.material.rho0, constant_density=num.source == "projection")
         self.ppe = PressureSolver(pt, pair_cap, h=self.h, mass=data.mass, variant=num.variant,
                                   eta_factor=num.eta_factor, free_surface_ratio=num.free_surface_ratio,
                                   tol=num.cg_tol, max_iter=num.cg_max_iter,
