@@ -153,9 +153,9 @@ class Operators:
                     g = self.grad_w_tilde(i, xi - self.pt.x[j])
                     if ti.static(self.constant_density):
                         # -(1/rho0) sum_j V_j (p_j - p_i) L_i grad W_ij, V_j = m / rho_j as in L_i (exact for a
-                        # linear p): the summation density at r* still holds the predictor's excursion (the
-                        # bed row of still water reads 1.038 rho0 at dt = 12.9 ms), and dividing the
-                        # hydrostatic gradient by it made that row sink at 0.037 g (docs/stability.md)
+                        # linear p): the summation density at r* holds the predictor's excursion into a wall,
+                        # and rho0 g / rho* there would leave part of gravity unsupported (docs/stability.md,
+                        # impact pressure against dt)
                         a -= self.mass / (self.rho_of(j) * self.rho0) * (self.pt.p[j] - pi) * g
                     elif ti.static(self.difference):
                         a -= self.mass / (self.rho_of(j) * rhoi) * (self.pt.p[j] - pi) * g
@@ -180,7 +180,7 @@ class Operators:
         distance `gap` to the face past the margin within the step, max(0, -u.n - (gap - margin)/dt), is removed
         through acc (acc = pressure acceleration, u* in v, x = r*). "Ahead" keeps a face to its own side: a plate
         is thinner than the support, and without it the top face held the water under the plate from falling
-        away, and the underside the green water on it from rising (docs/stability.md item 23).
+        away, and the underside the green water on it from rising (docs/stability.md, plate impact).
         Order-free: each of up to `dim` passes removes the largest such excess over all faces, seen with the
         speed the passes before it left, so the result does not depend on the order of the neighbour list (a
         flat wall's particles share one normal and one gap: the first pass clears them all; where faces of two

@@ -114,7 +114,7 @@ class PressureSolver:
         self.projection = source == "projection"
         self.mixed = source == "mixed" or self.projection   # both take the divergence of u*
         # "projection": the density error is corrected by a second solve on the same matrix that moves positions
-        # only (correct_density); keep holds the pressure meanwhile
+        # only (solve_density); keep holds the pressure meanwhile
         self.keep = ti.field(float, shape=particles.capacity) if self.projection else None
         self.carry = 1.0 - float(predictor_fraction)  # the part of the step the density source is carried over
         self.split = self.carry > 0.0

@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 
 import numpy as np
 
-# Scene.from_dict(check_lattice=False) reads run files written before the whole-dx rule (2026-12-15)
+# Scene.from_dict(check_lattice=False) reads run files written before the whole-dx rule existed
 _CHECK_LATTICE = contextvars.ContextVar("taisph_check_lattice", default=True)
 
 # The lattice along a side holds floor(side / dx + LATTICE_TOL) sites (geometry._axis_sites): a side within this
@@ -320,9 +320,9 @@ def _whole(v) -> bool:
 
 def _as_run(numerics: dict) -> dict:
     """A file's numerics with the fields added after it was written set to what its run did without them, so
-    that reading it back, or resuming it, keeps its physics: before 2026-12-15 a plate took the tank walls'
-    contact margin (docs/stability.md item 22), before item 23 one margin held every plate face, and no run
-    had a speed limit."""
+    that reading it back, or resuming it, keeps its physics: files without `plate_contact` took the tank walls'
+    contact margin at a plate, files without `plate_top_contact` held every plate face with that one margin,
+    and files without `speed_limit` had no speed limit (the history: docs/stability.md, plate impact)."""
     numerics = dict(numerics)
     if "plate_contact" not in numerics:
         numerics["plate_contact"] = numerics.get("wall_contact", Numerics.wall_contact)

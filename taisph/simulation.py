@@ -243,7 +243,8 @@ class Simulation:
             ops.correction(self.candidates)
             mirror.sync("L")
         ops.viscous_acceleration(self.candidates)
-        dmax = integ.predictor(dt, PREDICTOR_FRACTION[self.scene.numerics.predictor])
+        fraction = PREDICTOR_FRACTION[self.scene.numerics.predictor]
+        dmax = integ.predictor(dt, fraction)
         self._check_finite(k, t, "predictor")
         if self.motion is not None:  # the paddle at t^{n+1} for the projection
             dmax = max(dmax, self._move_paddle(t + dt))
@@ -297,12 +298,7 @@ class Simulation:
         info = ppe.solve(self.pairs)
         ti.sync()
         c5 = _time.perf_counter()
-        if not info.converged:
-            raise PressureSolveError(f"the pressure solve did not converge ({info.reason})", step=k, time=t + dt,
-                                     iterations=info.iterations, residual=f"{info.residual:.3e}",
-                                     tolerance=num.cg_tol, unknowns=info.unknowns,
-                                     **self._where(ppe.worst_row()))
-        fraction = PREDICTOR_FRACTION[num.predictor]
+        self._require_converged(info, "the pressure solve", k, t + dt)
         u_star = dmax / (fraction * dt) if fraction > 0 else self._u_max  # the predictor's fastest particle
         p_cap = self.pressure_cap(max(self._u_max, u_star))
         p_big, worst = ppe.largest_pressure()
@@ -324,16 +320,11 @@ class Simulation:
         density_cg = 0
         if self.dr is not None:   # source "projection": the density error is corrected in positions only
             dinfo = ppe.solve_density(self.pairs, num.density_relaxation)
-            if not dinfo.converged:
-                raise PressureSolveError(f"the density correction's solve did not converge ({dinfo.reason})",
-                                         step=k, time=t + dt, iterations=dinfo.iterations,
-                                         residual=f"{dinfo.residual:.3e}", **self._where(ppe.worst_row()))
+            self._require_converged(dinfo, "the density correction's solve", k, t + dt)
             density_cg = dinfo.iterations
-            mirror.sync("p")
-            ops.pressure_acceleration(self.pairs)   # -grad(psi)/rho: the displacement itself
+            ops.pressure_acceleration(self.pairs)   # -grad(psi)/rho0: the displacement itself (no mirror here)
             integ.keep_acc(self.dr)
             ppe.restore_pressure()
-            mirror.sync("p")
         ops.pressure_acceleration(self.pairs)
         held = 0
         if num.wall_contact > 0 or num.plate_contact > 0 or num.plate_top_contact > 0:
@@ -379,6 +370,14 @@ class Simulation:
             wall_neighbour=(c1 - c0) + (c3 - c2), wall_operators=(c2 - c1) + (c4 - c3) + (c6 - c5),
             wall_pressure=c5 - c4, wall_step=c6 - c0)
         return self.last_stats
+
+    def _require_converged(self, info, what: str, step: int, time: float):
+        """Stop with PressureSolveError naming the worst row when a solve did not converge."""
+        if not info.converged:
+            raise PressureSolveError(f"{what} did not converge ({info.reason})", step=step, time=time,
+                                     iterations=info.iterations, residual=f"{info.residual:.3e}",
+                                     tolerance=self.scene.numerics.cg_tol, unknowns=info.unknowns,
+                                     **self._where(self.ppe.worst_row()))
 
     def _take_out_spray(self, step: int, time: float, pids=None) -> int:
         """Take out the spray beyond the open top (taisph.outflow), record it, warn the first time, and stop with
