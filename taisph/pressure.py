@@ -130,12 +130,13 @@ class PressureSolver:
         self.contact_r2 = (CONTACT_DISTANCE * dx) ** 2
         self.divergence = free_surface == "divergence"
         self.geometric = free_surface == "geometric"
+        self.density_open = free_surface == "density_open"
         self.h = float(h)
         self.reach = GEOMETRIC_REACH * dx
         self.void2 = (GEOMETRIC_VOID * dx) ** 2
         self.full_mask = (1 << (len(SURFACE_DIRECTIONS[self.dim]) + 1)) - 1  # every point of open_beside filled
-        if self.geometric and not dx > 0:
-            raise ValueError(f"free_surface='geometric' needs the particle spacing, got dx={dx!r}")
+        if (self.geometric or self.density_open) and not dx > 0:
+            raise ValueError(f"free_surface={free_surface!r} needs the particle spacing, got dx={dx!r}")
         self.div_threshold = float(divergence_threshold)
         self.volume = self.mass / float(rho0)
         self.hydro_consistent = bool(hydrostatic_consistency)
@@ -174,7 +175,10 @@ class PressureSolver:
         Fluid: free surface by density, Eq. (20): rho* < ratio * rho0 is Dirichlet p = 0; or, with
         free_surface="divergence", by the divergence of position (Lee et al. 2008), div r_i =
         -sum_j V_j r_ij dW/dr (fluid and wall neighbours; about dim in the bulk) below the threshold; or, with
-        free_surface="geometric", by open space within 1.5 dx (open_beside).
+        free_surface="geometric", by open space within 1.5 dx (open_beside); or, with free_surface="density_open",
+        by Eq. (20) confirmed by open space: a particle under the density ratio is p = 0 only where open_beside
+        finds open space beside it, so a density dip inside the water stays an unknown (the two steps of Marrone
+        et al. 2010: a cheap criterion picks candidates, a geometric scan confirms them).
         Walls, "extrapolated": an unknown where it is wet, i.e. its fluid-only density is at least
         ratio * rho_open (rho_open: that density if all open space around it were water); a dry or half-wet
         wall, such as one at or above the waterline, is p = 0 like the free surface it meets.
@@ -208,6 +212,9 @@ class PressureSolver:
                         u = 1
                 elif self.pt.rho[i] >= self.ratio * self.pt.rho_ref[i]:
                     u = 1
+                elif ti.static(self.density_open):
+                    if self.pt.kind[i] == Kind.FLUID and self.open_beside(pairs, i) == 0:
+                        u = 1   # a density dip inside the water, not surface (Marrone et al. 2010's two steps)
             elif self.pt.rho_fluid[i] > 0.0 and self.pt.rho_fluid[i] >= self.wet_ratio * self.pt.rho_open[i]:
                 u = 1
             self.pt.unknown[i] = u

@@ -55,7 +55,7 @@ CHOICES = {
     "source": ("density", "mixed", "projection"),
     "position_update": ("trapezoid", "euler"),
     "wall_wet": ("fluid", "contact"),
-    "free_surface": ("density", "divergence", "geometric"),
+    "free_surface": ("density", "divergence", "geometric", "density_open"),
     "isolated_water": ("error", "anchor"),
     "predictor": ("full", "half", "none"),
     "pressure_guess": ("previous", "extrapolated", "zero"),
@@ -350,7 +350,8 @@ class Numerics:
     pressure_guess: str = "previous"    # CG's initial guess: "previous" (p^n, warm start), "extrapolated"
     #                                     (p^n + dt_n/dt_{n-1} (p^n - p^{n-1})) or "zero" (cold start)
     free_surface: str = "density"       # free-surface detector: "density" (Eq. 20), "divergence" (div r, Lee 2008)
-    #                                     or "geometric" (open space within 1.5 dx; pressure.open_beside)
+    #                                     "geometric" (open space within 1.5 dx; pressure.open_beside) or
+    #                                     "density_open" (Eq. 20 where open space confirms it)
     free_surface_ratio: float = 0.99    # Eq. (20): rho* < ratio * rho_ref marks a free-surface (p = 0) particle
     divergence_threshold: float | None = None  # "divergence": div r below this is free surface (None: 1.5 2D, 2.4 3D)
     isolated_water: str = "error"       # water cut off from every p = 0 particle (singular PPE), found from the

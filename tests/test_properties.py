@@ -134,7 +134,7 @@ numeric_fields = st.fixed_dictionaries({}, optional={
     "particle_contact": number(-0.1, 1.2), "dt_floor": number(-0.1, 1.2),
     "speed_limit": number(-1.0, 30.0),
     "density_relaxation": number(-1.0, 3.0), "variant": st.sampled_from(["corrected", "standard", "x"]),
-    "free_surface": st.sampled_from(["density", "divergence", "geometric", "colour"]),
+    "free_surface": st.sampled_from(["density", "divergence", "geometric", "density_open", "colour"]),
     "isolated_water": st.sampled_from(["error", "anchor", "ignore"]), "headroom": number(0.0, 5.0),
     "pressure_bound": number(0.0, 1e4), "spray_limit": number(-0.5, 1.5),
     "pressure_gradient": st.sampled_from(["hybrid", "symmetric", "difference", "sym"])})

@@ -256,6 +256,44 @@ def test_geometric_free_surface_detector_marks_the_reference_surface_of_still_wa
     assert np.array_equal(unknown[fluid] == 0, ref)
 
 
+def test_density_open_detector_keeps_a_density_dip_inside_the_water_an_unknown():
+    """free_surface="density_open" (Eq. 20 confirmed by open space): a patch of still water dilated by up to 3 %
+    (density down to 0.97 rho0, spacing under 1.1 dx: no open space) is Dirichlet p = 0 under Eq. 20
+    alone, and stays unknown under density_open, while the top row is Dirichlet under both."""
+    import taisph
+    from taisph import scenes
+
+    def flags(detector):
+        sc = scenes.hydrostatic(dim=2, dx=0.05, depth=0.6, length=0.6, free_surface=detector)
+        sim = taisph.Simulation(sc)
+        pt = sim.particles
+        x = pt.x.to_numpy()
+        fluid = pt.kind.to_numpy() == Kind.FLUID
+        c = np.array([0.3, 0.3])
+        d = x[:, :2] - c
+        bump = 0.03 * np.exp(-(d ** 2).sum(axis=1) / 0.1 ** 2)   # displacement 0.03 (x - c) near c
+        x[fluid, :2] += (bump[:, None] * d)[fluid]
+        pt.x.from_numpy(x)
+        sim.step()
+        n = sim.n
+        order = np.argsort(pt.pid.to_numpy()[:n])
+        xs, kind = pt.x.to_numpy()[:n][order], pt.kind.to_numpy()[:n][order]
+        unknown, rho = pt.unknown.to_numpy()[:n][order], pt.rho.to_numpy()[:n][order]
+        f = kind == Kind.FLUID
+        dip = f & (np.linalg.norm(xs[:, :2] - c, axis=1) < 0.06)
+        top = f & (xs[:, -1] > 0.57)
+        return unknown, rho, dip, top
+
+    u_d, rho, dip, top = flags("density")
+    assert rho[dip].max() < 0.985 * 1000.0                # the whole dip is under Eq. 20's ratio 0.99
+    assert (u_d[dip] == 0).sum() > 0                        # Eq. 20 alone: p = 0 inside the water
+    assert top.sum() > 0 and np.all(u_d[top] == 0)
+    u_o, _, dip_o, top_o = flags("density_open")
+    assert np.array_equal(dip, dip_o) and np.array_equal(top, top_o)
+    assert np.all(u_o[dip] == 1)                            # the dip stays an unknown
+    assert np.all(u_o[top] == 0)                            # the surface is still the surface
+
+
 def test_the_step_jacobian_predicts_the_step_from_a_small_perturbation():
     """stability.step_jacobian on a 4 x 4 block of still water: J delta matches the change of one step from a
     random perturbation delta (positions 1e-6 m, velocities 1e-6 m / dt), to well under its own size, and the
