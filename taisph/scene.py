@@ -415,9 +415,9 @@ class Numerics:
     def __post_init__(self):
         if self.variant not in VARIANTS:
             raise ValueError(f"variant={self.variant!r} is not known: choose one of {', '.join(VARIANTS)}")
-        if self.predictor == "half" and self.source != "density":
+        if self.predictor == "half" and self.source == "mixed":
             raise ValueError("predictor='half' carries the density source on by div u*: it needs source='density' "
-                             f"(got source={self.source!r})")
+                             f"or 'projection' (got source={self.source!r})")
         if self.predictor == "none" and self.source != "projection":
             raise ValueError("predictor='none' solves the pressure at r^n: only source='projection' (a divergence-free "
                              f"velocity) is consistent with it (got source={self.source!r})")

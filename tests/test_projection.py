@@ -67,6 +67,13 @@ def test_predictor_none_needs_the_projection_source():
     scenes.hydrostatic(predictor="none", source="projection")
 
 
+def test_the_half_step_predictor_takes_the_density_or_projection_source_not_the_mixed_one():
+    with pytest.raises(ValueError, match="predictor='half'.*got source='mixed'"):
+        scenes.hydrostatic(predictor="half", source="mixed")
+    for source in ("density", "projection"):
+        assert scenes.hydrostatic(predictor="half", source=source).numerics.predictor == "half"
+
+
 def test_the_projection_source_refuses_a_mirror_plane():
     sc = scenes.plate_impact(dim=3, dx=0.1, symmetry=True, source="projection", predictor="full")
     assert sc.mirror
