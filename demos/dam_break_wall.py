@@ -2,7 +2,8 @@
 only dt does to them (issue 25's first measurement).
 
     python demos/dam_break_wall.py [--n 40] [--courant 0.25] [--force-factor 0.25] [--source projection]
-                                   [--halve] [--T 3.5] [--threads 2]
+                                   [--free-surface density_open] [--predictor full] [--halve] [--T 3.5]
+                                   [--threads 2]
 
 n = H/dx (H = 0.6 m). For each run it prints the first arrival at P1 (p > 0.5 rho g H), the largest reading
 before t sqrt(g/H) = 3, the largest 0.05-wide window mean of P1 and P2 in 2.35-3 (the reference's points lie
@@ -94,6 +95,10 @@ def main(argv=None):
     ap.add_argument("--source", default="projection", choices=("density", "mixed", "projection"))
     ap.add_argument("--density-relaxation", type=float, default=1.0,
                     help="Numerics.density_relaxation (the default's 1.5 with --source density)")
+    ap.add_argument("--free-surface", default="density_open",
+                    choices=("density", "divergence", "geometric", "density_open"),
+                    help="Numerics.free_surface (the scenes' default is Eq. 20 alone, 'density')")
+    ap.add_argument("--predictor", default="full", choices=("full", "half", "none"), help="Numerics.predictor")
     ap.add_argument("--halve", action="store_true", help="also run at half the Courant and force factors")
     ap.add_argument("--T", type=float, default=3.5, help="end time in t sqrt(g/H)")
     ap.add_argument("--threads", type=int, default=None)
@@ -110,7 +115,7 @@ def main(argv=None):
     factors = (1.0, 0.5) if a.halve else (1.0,)
     for f in factors:
         res = run(a.n, a.T, courant=a.courant * f, force_factor=a.force_factor * f, source=a.source,
-                  density_relaxation=a.density_relaxation)
+                  density_relaxation=a.density_relaxation, free_surface=a.free_surface, predictor=a.predictor)
         results.append(res)
         print(json.dumps(res, default=float))
     if a.halve and all(r["error"] is None for r in results):
