@@ -96,6 +96,7 @@ UNIT_ROUNDOFF = {"f32": 2.0 ** -24, "f64": 2.0 ** -53}
 class PressureSolver:
     def __init__(self, particles, pair_capacity: int, *, h: float, mass: float, variant: str,
                  eta_factor: float, free_surface_ratio: float, tol: float, max_iter: int,
+                 free_surface_sure_ratio: float = 0.0,
                  source: str = "density", relaxation: float = 1.0, wall_rows: str = "extrapolated",
                  rho0: float = 1000.0, gravity=(0.0, -9.81), hydrostatic_consistency: bool = True,
                  wall_wet_ratio: float = 0.0, wall_wet: str = "fluid", dx: float = 0.0,
@@ -109,6 +110,7 @@ class PressureSolver:
         self.corrected = variant == "corrected"
         self.eta2 = (eta_factor * h) ** 2
         self.ratio = float(free_surface_ratio)
+        self.sure_ratio = float(free_surface_sure_ratio)
         self.tol = float(tol)
         self.max_iter = int(max_iter)
         self.projection = source == "projection"
@@ -176,9 +178,12 @@ class PressureSolver:
         free_surface="divergence", by the divergence of position (Lee et al. 2008), div r_i =
         -sum_j V_j r_ij dW/dr (fluid and wall neighbours; about dim in the bulk) below the threshold; or, with
         free_surface="geometric", by open space within 1.5 dx (open_beside); or, with free_surface="density_open",
-        by Eq. (20) confirmed by open space: a particle under the density ratio is p = 0 only where open_beside
-        finds open space beside it, so a density dip inside the water stays an unknown (the two steps of Marrone
-        et al. 2010: a cheap criterion picks candidates, a geometric scan confirms them).
+        by Eq. (20) confirmed by open space: a particle under the density ratio but at or over the sure ratio is
+        p = 0 only where open_beside finds open space beside it, so a density dip inside the water stays an
+        unknown (the two steps of Marrone et al. 2010: a cheap criterion picks candidates, a geometric scan
+        confirms them). Under the sure ratio the kernel is truncated by a surface (0.79 rho0 on a flat surface's
+        top row) and Eq. 20 decides alone: an air gap under a plate narrower than 2 dx has no point the scan
+        could find empty, and the top row there is surface all the same.
         Walls, "extrapolated": an unknown where it is wet, i.e. its fluid-only density is at least
         ratio * rho_open (rho_open: that density if all open space around it were water); a dry or half-wet
         wall, such as one at or above the waterline, is p = 0 like the free surface it meets.
@@ -213,8 +218,9 @@ class PressureSolver:
                 elif self.pt.rho[i] >= self.ratio * self.pt.rho_ref[i]:
                     u = 1
                 elif ti.static(self.density_open):
-                    if self.pt.kind[i] == Kind.FLUID and self.open_beside(pairs, i) == 0:
-                        u = 1   # a density dip inside the water, not surface (Marrone et al. 2010's two steps)
+                    if self.pt.kind[i] == Kind.FLUID and self.pt.rho[i] >= self.sure_ratio * self.pt.rho_ref[i]:
+                        if self.open_beside(pairs, i) == 0:
+                            u = 1   # a density dip inside the water, not surface (Marrone et al. 2010's two steps)
             elif self.pt.rho_fluid[i] > 0.0 and self.pt.rho_fluid[i] >= self.wet_ratio * self.pt.rho_open[i]:
                 u = 1
             self.pt.unknown[i] = u

@@ -353,6 +353,8 @@ class Numerics:
     #                                     "geometric" (open space within 1.5 dx; pressure.open_beside) or
     #                                     "density_open" (Eq. 20 where open space confirms it)
     free_surface_ratio: float = 0.99    # Eq. (20): rho* < ratio * rho_ref marks a free-surface (p = 0) particle
+    free_surface_sure_ratio: float = 0.9  # "density_open": under this ratio Eq. 20 alone decides (a truncated
+    #                                     kernel: 0.79 on a flat surface's top row; dips inside water: 0.97-0.99)
     divergence_threshold: float | None = None  # "divergence": div r below this is free surface (None: 1.5 2D, 2.4 3D)
     isolated_water: str = "error"       # water cut off from every p = 0 particle (singular PPE), found from the
     #                                     PPE's graph before every solve: "error" stops the run with
@@ -469,11 +471,16 @@ class Numerics:
             if not (isinstance(v, (int, float)) and 0 <= v < math.inf):
                 raise ValueError(f"Numerics.{name}={v!r} must be a finite number >= 0")
         checks = [("h_factor", 1.0, 2.5), ("courant", 1e-4, 1.0), ("force_factor", 1e-4, 1.0), ("cg_tol", 1e-14, 0.5),
-                  ("free_surface_ratio", 0.5, 1.0), ("eta_factor", 1e-4, 1.0), ("skin_factor", 0.0, 2.0)]
+                  ("free_surface_ratio", 0.5, 1.0), ("free_surface_sure_ratio", 0.0, 1.0), ("eta_factor", 1e-4, 1.0),
+                  ("skin_factor", 0.0, 2.0)]
         for name, lo, hi in checks:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and lo <= v <= hi):
                 raise ValueError(f"Numerics.{name}={v!r} is outside its sensible range [{lo:g}, {hi:g}]")
+        if self.free_surface_sure_ratio > self.free_surface_ratio:
+            raise ValueError(f"Numerics.free_surface_sure_ratio={self.free_surface_sure_ratio!r} must not exceed "
+                             f"free_surface_ratio={self.free_surface_ratio!r}: under it Eq. 20 alone marks the "
+                             f"surface, between the two the open-space scan confirms it")
         if self.dt_max is not None and not (isinstance(self.dt_max, (int, float)) and 0 < self.dt_max < math.inf):
             raise ValueError(f"Numerics.dt_max={self.dt_max} must be a finite positive time step (s) or None")
         if not _whole(self.cg_max_iter) or self.cg_max_iter < 1:

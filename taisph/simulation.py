@@ -153,7 +153,7 @@ class Simulation:
                              rho0=scene.material.rho0, constant_density=num.source == "projection")
         self.ppe = PressureSolver(pt, pair_cap, h=self.h, mass=data.mass, variant=num.variant,
                                   eta_factor=num.eta_factor, free_surface_ratio=num.free_surface_ratio,
-                                  tol=num.cg_tol, max_iter=num.cg_max_iter,
+                                  free_surface_sure_ratio=num.free_surface_sure_ratio, tol=num.cg_tol, max_iter=num.cg_max_iter,
                                   source=num.source, relaxation=num.density_relaxation,
                                   wall_rows=num.wall_rows, rho0=scene.material.rho0, gravity=self.gravity,
                                   hydrostatic_consistency=num.hydrostatic_consistency,

@@ -155,3 +155,9 @@ def test_the_marrone_dam_break_scene_has_its_sensors_on_the_far_wall_and_refuses
         scenes.dam_break_wall(dim=3)
     with pytest.raises(ValueError, match="source="):
         scenes.dam_break_wall(source="implicit")
+
+
+def test_the_sure_ratio_of_density_open_may_not_exceed_the_density_ratio():
+    with pytest.raises(ValueError, match="free_surface_sure_ratio=0.995 must not exceed free_surface_ratio=0.99"):
+        scenes.hydrostatic(free_surface="density_open", free_surface_sure_ratio=0.995)
+    assert scenes.hydrostatic(free_surface="density_open").numerics.free_surface_sure_ratio == 0.9

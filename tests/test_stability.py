@@ -294,6 +294,32 @@ def test_density_open_detector_keeps_a_density_dip_inside_the_water_an_unknown()
     assert np.all(u_o[top] == 0)                            # the surface is still the surface
 
 
+def test_density_open_keeps_the_surface_under_a_plate_whose_air_gap_the_scan_cannot_see():
+    """The plate strip at rest (dx = 0.05 m: 37.5 mm of air, 1.75 dx between the top row's centres and the
+    plate's, so every point of the open-space scan lies within 1 dx of a particle): the top row under the plate
+    reads 0.79 rho0, under free_surface_sure_ratio, so density_open marks it surface as Eq. 20 does. Without
+    the sure ratio it was kept an unknown beside the dry plate, and the water under the plate rose to it within
+    1 s (docs/stability.md)."""
+    import taisph
+    from taisph import scenes
+
+    flags = {}
+    for detector, sure in (("density", 0.9), ("density_open", 0.9), ("density_open", 0.0)):
+        sc = scenes.plate_impact(dim=2, dx=0.05, t_end=1.0, free_surface=detector, free_surface_sure_ratio=sure)
+        sim = taisph.Simulation(sc)
+        sim.step()
+        n = sim.n
+        pt = sim.particles
+        order = np.argsort(pt.pid.to_numpy()[:n])
+        x, kind = pt.x.to_numpy()[:n][order], pt.kind.to_numpy()[:n][order]
+        plate = sc.solids[0]
+        under = (kind == Kind.FLUID) & (x[:, 0] > plate.lo[0]) & (x[:, 0] < plate.hi[0]) & (x[:, 1] > 0.76)
+        flags[detector, sure] = pt.unknown.to_numpy()[:n][order][under]
+    assert len(flags["density", 0.9]) >= 10 and np.all(flags["density", 0.9] == 0)
+    assert np.all(flags["density_open", 0.9] == 0)
+    assert np.all(flags["density_open", 0.0] == 1)   # the scan alone: no open space found under the plate
+
+
 def test_the_step_jacobian_predicts_the_step_from_a_small_perturbation():
     """stability.step_jacobian on a 4 x 4 block of still water: J delta matches the change of one step from a
     random perturbation delta (positions 1e-6 m, velocities 1e-6 m / dt), to well under its own size, and the
