@@ -2,7 +2,8 @@
 only dt does to them (issue 25's first measurement).
 
     python demos/dam_break_wall.py [--n 40] [--courant 0.25] [--force-factor 0.25] [--source projection]
-                                   [--free-surface density_open] [--predictor full] [--halve] [--T 3.5]
+                                   [--free-surface density_open] [--sure-ratio 0] [--predictor full]
+                                   [--halve] [--T 3.5]
                                    [--threads 2]
 
 n = H/dx (H = 0.6 m). For each run it prints the first arrival at P1 (p > 0.5 rho g H), the largest reading
@@ -98,6 +99,9 @@ def main(argv=None):
     ap.add_argument("--free-surface", default="density_open",
                     choices=("density", "divergence", "geometric", "density_open"),
                     help="Numerics.free_surface (the scenes' default is Eq. 20 alone, 'density')")
+    ap.add_argument("--sure-ratio", type=float, default=0.0,
+                    help="Numerics.free_surface_sure_ratio with density_open (0: the scan confirms every Eq. 20 "
+                         "candidate, as in docs/stability.md's dam-break rows; the Numerics default is 0.9)")
     ap.add_argument("--predictor", default="full", choices=("full", "half", "none"), help="Numerics.predictor")
     ap.add_argument("--halve", action="store_true", help="also run at half the Courant and force factors")
     ap.add_argument("--T", type=float, default=3.5, help="end time in t sqrt(g/H)")
@@ -115,7 +119,8 @@ def main(argv=None):
     factors = (1.0, 0.5) if a.halve else (1.0,)
     for f in factors:
         res = run(a.n, a.T, courant=a.courant * f, force_factor=a.force_factor * f, source=a.source,
-                  density_relaxation=a.density_relaxation, free_surface=a.free_surface, predictor=a.predictor)
+                  density_relaxation=a.density_relaxation, free_surface=a.free_surface, predictor=a.predictor,
+                  free_surface_sure_ratio=a.sure_ratio)
         results.append(res)
         print(json.dumps(res, default=float))
     if a.halve and all(r["error"] is None for r in results):
