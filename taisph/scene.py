@@ -371,11 +371,12 @@ class Numerics:
     #                                     particles only where water touches the plate (dry above an air gap)
     wall_contact: float = 0.4           # no fluid centre nearer than this * dx to a wall face (0: off; operators)
     plate_contact: float = 0.0          # the same at a plate's underside (Kind.PLATE, face normal down; 0: off, so
-    #                                     the loads the waves slam into it all come from pressure, stability.md
-    #                                     22; a 2D strip takes 0.2, scenes.PLATE_STRIP_NUMERICS, item 23)
+    #                                     the loads the waves slam into it all come from pressure; a 2D strip
+    #                                     takes 0.2, scenes.PLATE_STRIP_NUMERICS; docs/stability.md, plate impact)
     plate_top_contact: float = 0.4      # the same at a plate's top and side faces (every SolidBox's): holds green
     #                                     water on the plate, which pressure alone let through a plate two layers
-    #                                     thick (item 23); a 2-layer plate's lower edges count as underside
+    #                                     thick (docs/stability.md, plate impact); a 2-layer plate's lower
+    #                                     edges count as underside
     particle_contact: float = 0.0       # two fluid centres nearer than this * dx stop approaching (0: off;
     #                                     operators.particle_contact, the collision rule of MPS codes)
     position_update: str = "trapezoid"  # "trapezoid" (Eq. 15) or "euler" (r^{n+1} = r^n + dt u^{n+1})
@@ -641,7 +642,7 @@ class Scene:
         """Artificial kinematic viscosity (m^2/s) alpha h sqrt(g d): Monaghan's alpha h c with c the long-wave
         speed sqrt(g d) of the still water (d its depth), acting between fluid particles only. It vanishes
         linearly with h, so it is a numerical stabiliser, not a physical model; the wave scenes use it
-        (docs/stability.md, item 12)."""
+        (docs/stability.md, wave paddle)."""
         alpha = self.numerics.artificial_viscosity
         if alpha == 0:
             return 0.0

@@ -156,7 +156,7 @@ PLATE_NUMERICS = dict(wall_wet="contact")    # a dry plate reads 0, not suction 
 # and in 2D the contact rule at the plate's underside too, at 0.2 dx: the water under a strip can only run along
 # it, and at dx = 0.025 m it crept into the plate's lowest layer and broke the solve; at 0.04-0.05 m the margin
 # changed the loads by less than their standard errors, while in 3D at dx = 0.1 m it cut the peaks by a third
-# (its 2 cm are half the air gap), so 3D keeps the underside free (docs/stability.md item 23)
+# (its 2 cm are half the air gap), so 3D keeps the underside free (docs/stability.md, plate impact)
 PLATE_STRIP_NUMERICS = dict(plate_contact=0.2)
 
 
@@ -181,12 +181,13 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
 
     Numerics defaults (FLUME_NUMERICS): the pressure is solved half a step ahead (predictor="half"): the paper's
     full-step predictor damps a wave by (pi/2) omega dt per period, 6 % of its height over one wavelength at
-    dx = 0.04 m (docs/stability.md item 17); and an artificial viscosity of 0.02 (Scene.nu_artificial): without
-    one the surface next to the paddle disorders and the run fails within three periods at full height
-    (item 12), and 0.01 no longer holds it once the predictor's damping is gone. With absorber="slope" also
-    the particle contact rule at 0.5 dx (SLOPE_NUMERICS, Numerics.particle_contact): without it the waves
-    breaking on the shoreline stack particles into a clump the solve cannot handle (11.4 s at dx = 0.04 m,
-    item 18); the damping zone has no breaking, and the rule would lengthen its waves by 0.4-0.6 % (measured)."""
+    dx = 0.04 m (docs/stability.md, wave height); and an artificial viscosity of 0.02 (Scene.nu_artificial):
+    without one the surface next to the paddle disorders and the run fails within three periods at full height
+    (docs/stability.md, wave paddle), and 0.01 no longer holds it once the predictor's damping is gone. With
+    absorber="slope" also the particle contact rule at 0.5 dx (SLOPE_NUMERICS, Numerics.particle_contact):
+    without it the waves breaking on the shoreline stack particles into a clump the solve cannot handle (11.4 s
+    at dx = 0.04 m, docs/stability.md, clumps); the damping zone has no breaking, and the rule would lengthen its
+    waves by 0.4-0.6 % (measured)."""
     from .waves import LinearWave, PistonMotion
 
     if not isinstance(dim, int) or dim not in (2, 3):
@@ -214,7 +215,7 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
             and "artificial_viscosity" not in numerics_overrides:
         import warnings
         warnings.warn("wave_flume: the Numerics given has artificial_viscosity = 0; regular waves at full height "
-                      "then disorder next to the paddle within about three periods (docs/stability.md item 12). "
+                      "then disorder next to the paddle within about three periods (docs/stability.md, wave paddle). "
                       "Pass artificial_viscosity=0.02 (the scene's default) unless that is what you test.",
                       UserWarning, stacklevel=2)
     defaults = dict(FLUME_NUMERICS, **(SLOPE_NUMERICS if absorber == "slope" else {}))

@@ -153,7 +153,8 @@ class Simulation:
                              rho0=scene.material.rho0, constant_density=num.source == "projection")
         self.ppe = PressureSolver(pt, pair_cap, h=self.h, mass=data.mass, variant=num.variant,
                                   eta_factor=num.eta_factor, free_surface_ratio=num.free_surface_ratio,
-                                  free_surface_sure_ratio=num.free_surface_sure_ratio, tol=num.cg_tol, max_iter=num.cg_max_iter,
+                                  free_surface_sure_ratio=num.free_surface_sure_ratio,
+                                  tol=num.cg_tol, max_iter=num.cg_max_iter,
                                   source=num.source, relaxation=num.density_relaxation,
                                   wall_rows=num.wall_rows, rho0=scene.material.rho0, gravity=self.gravity,
                                   hydrostatic_consistency=num.hydrostatic_consistency,
@@ -478,7 +479,7 @@ class Simulation:
         has collapsed the CFL step under Numerics.dt_floor of its other limits (TimeStepCollapseError). A
         particle that runs away shortens dt towards zero over thousands of steps before it turns NaN (the
         a/dx = 80 dam break: dt under 1e-5 s 6,000 steps before a NonFiniteError, docs/stability.md), and the
-        floor alone let a 2D plate run go on at 73-94 m/s for 2 s (item 23)."""
+        floor alone let a 2D plate run go on at 73-94 m/s for 2 s (docs/stability.md, plate impact)."""
         num = self.scene.numerics
         if self._u_max > self.speed_cap:
             self._raise_runaway(RunawayError, f"a fluid particle ran faster than Numerics.speed_limit = "

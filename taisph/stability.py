@@ -54,7 +54,7 @@ def nearest_distances(x: np.ndarray, targets: np.ndarray, radius: float, *, excl
 class Disorder:
     """Nearest-neighbour distances of the fluid, in units of dx: their mean and spread (standard deviation over
     the mean; 0 on the initial lattice), the smallest, and the share of fluid particles closer than dx/2 to
-    another particle (clumps, docs/stability.md item 9)."""
+    another particle (clumps, docs/stability.md, dam break)."""
 
     mean: float
     spread: float
