@@ -24,6 +24,7 @@ import numpy as np
 import taisph
 from taisph import scenes
 from taisph.errors import SimulationError
+from taisph.scene import CHOICES
 from taisph.simulation import Simulation
 
 DATA = pathlib.Path(__file__).resolve().parent.parent / "tests" / "data"
@@ -69,12 +70,13 @@ def summarise(t: np.ndarray, P: dict) -> dict:
     return out
 
 
-def run(n: int, T: float, **numerics) -> dict:
+def series(n: int, T: float, **numerics):
+    """Run H/dx = n to t sqrt(g/H) = T: (t in sqrt(H/g), probes P1-P4 in rho g H (one row a step), the
+    SimulationError that stopped the run as "Name: message", or None)."""
     H, g = 0.6, 9.81
     ts = math.sqrt(g / H)
     sim = Simulation(scenes.dam_break_wall(dx=H / n, t_end=T / ts, **numerics))
     t, rows, err = [], [], None
-    w0 = time.perf_counter()
     try:
         while sim.t < sim.scene.t_end:
             sim.step()
@@ -82,7 +84,12 @@ def run(n: int, T: float, **numerics) -> dict:
             rows.append(sim.samples["probes"][:4] / (sim.scene.material.rho0 * g * H))
     except SimulationError as e:
         err = f"{type(e).__name__}: {e}"
-    t, rows = np.array(t), np.array(rows).reshape(-1, 4)
+    return np.array(t), np.array(rows).reshape(-1, 4), err
+
+
+def run(n: int, T: float, **numerics) -> dict:
+    w0 = time.perf_counter()
+    t, rows, err = series(n, T, **numerics)
     P = {f"P{k + 1}": rows[:, k] for k in range(4)}
     return dict(n=n, numerics=numerics, steps=len(t), reached=float(t[-1]) if len(t) else 0.0, error=err,
                 wall_s=time.perf_counter() - w0, **summarise(t, P))
@@ -93,16 +100,16 @@ def main(argv=None):
     ap.add_argument("--n", type=int, default=40, help="H/dx")
     ap.add_argument("--courant", type=float, default=0.25)
     ap.add_argument("--force-factor", type=float, default=0.25)
-    ap.add_argument("--source", default="projection", choices=("density", "mixed", "projection"))
+    ap.add_argument("--source", default="projection", choices=CHOICES["source"])
     ap.add_argument("--density-relaxation", type=float, default=1.0,
                     help="Numerics.density_relaxation (the default's 1.5 with --source density)")
     ap.add_argument("--free-surface", default="density_open",
-                    choices=("density", "divergence", "geometric", "density_open"),
+                    choices=CHOICES["free_surface"],
                     help="Numerics.free_surface (the scenes' default is Eq. 20 alone, 'density')")
     ap.add_argument("--sure-ratio", type=float, default=0.0,
                     help="Numerics.free_surface_sure_ratio with density_open (0: the scan confirms every Eq. 20 "
                          "candidate, as in docs/stability.md's dam-break rows; the Numerics default is 0.9)")
-    ap.add_argument("--predictor", default="full", choices=("full", "half", "none"), help="Numerics.predictor")
+    ap.add_argument("--predictor", default="full", choices=CHOICES["predictor"], help="Numerics.predictor")
     ap.add_argument("--halve", action="store_true", help="also run at half the Courant and force factors")
     ap.add_argument("--T", type=float, default=3.5, help="end time in t sqrt(g/H)")
     ap.add_argument("--threads", type=int, default=None)

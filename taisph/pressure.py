@@ -96,7 +96,7 @@ UNIT_ROUNDOFF = {"f32": 2.0 ** -24, "f64": 2.0 ** -53}
 class PressureSolver:
     def __init__(self, particles, pair_capacity: int, *, h: float, mass: float, variant: str,
                  eta_factor: float, free_surface_ratio: float, tol: float, max_iter: int,
-                 free_surface_sure_ratio: float = 0.0,
+                 free_surface_sure_ratio: float = 0.9,
                  source: str = "density", relaxation: float = 1.0, wall_rows: str = "extrapolated",
                  rho0: float = 1000.0, gravity=(0.0, -9.81), hydrostatic_consistency: bool = True,
                  wall_wet_ratio: float = 0.0, wall_wet: str = "fluid", dx: float = 0.0,

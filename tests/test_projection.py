@@ -84,8 +84,8 @@ def test_the_projection_source_refuses_a_mirror_plane():
 def test_still_water_stays_still_at_the_velocity_cfl_with_the_projection_source():
     """2D, 0.8 m deep at dx = 0.04 m, dt = 0.25 sqrt(h/g) (the force limit the issue asks for; the default
     needs 0.075): for 5 s the fastest particle stays under 0.1 % of sqrt(g d) and the bed probe within 3 % of
-    rho g d (it reads rho g dx/2 low: the free surface is p = 0 at particle centres). Measured in 2D at
-    dx = 0.02 m: 1e-5 sqrt(g d) for 20 s (docs/stability.md)."""
+    rho g d (it reads rho g dx/2 low: the free surface is p = 0 at particle centres). At dx = 0.02 m it holds
+    60 s (docs/stability.md, impact pressure against dt)."""
     import math
 
     sc = scenes.hydrostatic(dim=2, dx=0.04, t_end=5.0, source="projection", courant=0.25, force_factor=0.25,

@@ -14,7 +14,6 @@ particles inside the water made it), and the plateau (t sqrt(g/H) = 4-5) of P1-P
 one or two first-contact steps, and at C = 0.25 it moved by 15 % (P2: 2.03 to 1.72) between two runs that
 differed only in the thread count, i.e. in round-off.
 """
-import math
 import pathlib
 import sys
 
@@ -24,10 +23,10 @@ import pytest
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent / "demos"))
 import dam_break_wall as demo  # noqa: E402
 
-# the scan confirms every Eq. 20 candidate here (free_surface_sure_ratio = 0): with the sure ratio's default 0.9
-# (the plate's narrow air gap needs it) a first-contact spike at C = 0.25 moved the window peaks by -23, -29,
-# +17 % between dt and dt/2 (docs/stability.md)
-NUMERICS = dict(source="projection", density_relaxation=1.0, free_surface="density_open", free_surface_sure_ratio=0.0)
+# the scan confirms every Eq. 20 candidate (free_surface_sure_ratio = 0), the configuration of docs/stability.md's
+# dam-break rows; the default 0.9 serves the plate's narrow air gap
+NUMERICS = dict(source="projection", density_relaxation=1.0, free_surface="density_open",
+                free_surface_sure_ratio=0.0)
 
 
 def noise(t, p, lo=2.8, hi=3.5, half=0.025):
@@ -39,18 +38,10 @@ def noise(t, p, lo=2.8, hi=3.5, half=0.025):
 
 
 def series(courant, T=3.5):
-    import taisph
-    from taisph import scenes
-    H, g = 0.6, 9.81
-    ts = math.sqrt(g / H)
-    sim = taisph.Simulation(scenes.dam_break_wall(dx=H / 40, t_end=T / ts, courant=courant,
-                                                  force_factor=courant, **NUMERICS))
-    t, rows = [], []
-    while sim.t < sim.scene.t_end:
-        sim.step()
-        t.append(sim.t * ts)
-        rows.append(sim.samples["probes"][:3] / (sim.scene.material.rho0 * g * H))
-    return np.array(t), np.array(rows)
+    """P1-P3 (rho g H) against t sqrt(g/H) at H/dx = 40, C = F = courant; the run must end without an error."""
+    t, P, err = demo.series(40, T, courant=courant, force_factor=courant, **NUMERICS)
+    assert err is None, err
+    return t, P[:, :3]
 
 
 @pytest.mark.slow
