@@ -34,6 +34,8 @@ import numpy as np
 HERE = pathlib.Path(__file__).resolve().parent
 # (key in plate_summary, its error's key, label, unit)
 FIGURES = (("plate_significant", "plate_significant_error", "plate mean of the significant peaks", "Pa"),
+           ("plate_significant_filtered", "plate_significant_filtered_error",
+            "the same, each sensor filtered over 40 ms (impact.filtered)", "Pa"),
            ("sensor_impulse", "sensor_impulse_error", "sensors' impulse (median)", "Pa s"),
            ("uplift_significant", "uplift_significant_error", "significant uplift", "N"),
            ("uplift_impulse", "uplift_impulse_error", "uplift impulse a wave", "N s"))
@@ -216,11 +218,17 @@ def chart(out: pathlib.Path, rows):
 
     x = [r["H_over_dx"] for r in rows]
     fig, axes = plt.subplots(1, 4, figsize=(17, 4.2))
-    for ax, (key, err, label, unit) in zip(axes[:2], (FIGURES[0], FIGURES[1])):
-        ax.errorbar(x, [r[key] for r in rows], yerr=[r[err] for r in rows], marker="o", capsize=4)
-        ax.set(xlabel="H / dx", ylabel=f"{label} ({unit})", title=label)
+    peaks, impulse, uplift = FIGURES[:2], FIGURES[2], FIGURES[3:]
+    for key, err, label, unit in peaks:
+        axes[0].errorbar(x, [r[key] for r in rows], yerr=[r[err] for r in rows], marker="o", capsize=4,
+                         label=label)
+    axes[0].set(xlabel="H / dx", ylabel="Pa", title="plate mean of the significant peaks")
+    axes[0].legend(fontsize=8)
+    key, err, label, unit = impulse
+    axes[1].errorbar(x, [r[key] for r in rows], yerr=[r[err] for r in rows], marker="o", capsize=4)
+    axes[1].set(xlabel="H / dx", ylabel=f"{label} ({unit})", title=label)
     ax = axes[2]
-    for key, err, label, unit in FIGURES[2:]:
+    for key, err, label, unit in uplift:
         ref = rows[0][key] if rows[0][key] else 1.0
         ax.errorbar(x, [r[key] / ref for r in rows], yerr=[r[err] / ref for r in rows], marker="o", capsize=4,
                     label=f"{label} (/ {ref:.3g} {unit})")

@@ -148,6 +148,38 @@ def wave_bootstrap_error(table, statistic, resamples: int = 2000, seed: int = 0)
     return float(np.std(values, ddof=1)) if len(values) >= 2 else math.nan
 
 
+def filtered(t, p, duration: float) -> np.ndarray:
+    """The centred running mean of p over a fixed `duration` (s) at each sample time: (1/tau) times the
+    integral of p over [t - tau/2, t + tau/2] (p linear between samples, so uneven steps weigh right; the
+    series' ends are held at their first and last values). An impact's single-step peak carries a pressure
+    impulse that a shorter step makes taller and briefer (Cooker & Peregrine 1995: in incompressible flow a
+    flat impact has a finite pressure impulse and no finite peak), so its peak grows as dt falls; the peak of
+    the mean over a fixed duration converges once the step is a small fraction of it (docs/stability.md, the
+    plate strip against dt), and is what a structure whose response time is `duration` feels."""
+    t, p = np.asarray(t, float), np.asarray(p, float)
+    if t.shape != p.shape or t.ndim != 1:
+        raise ValueError(f"t and p must be 1D series of one length, got {t.shape} and {p.shape}")
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration={duration!r} must be a positive time (s)")
+    if t.size < 2:
+        return p.copy()
+    if np.any(np.diff(t) <= 0):
+        raise ValueError("t must increase strictly")
+    area = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(t))])
+
+    def integral(x):   # integral of p from t[0] to x, x anywhere (held constant beyond the ends)
+        x = np.asarray(x, float)
+        inside = np.clip(x, t[0], t[-1])
+        k = np.clip(np.searchsorted(t, inside, side="right") - 1, 0, t.size - 2)
+        s = inside - t[k]
+        slope = (p[k + 1] - p[k]) / (t[k + 1] - t[k])
+        part = area[k] + s * (p[k] + 0.5 * slope * s)
+        return part + np.where(x < t[0], (x - t[0]) * p[0], 0.0) + np.where(x > t[-1], (x - t[-1]) * p[-1], 0.0)
+
+    half = 0.5 * duration
+    return (integral(t + half) - integral(t - half)) / duration
+
+
 def impact_windows(t, p, T: float, t_start: float = 0.0, t_stop: float | None = None):
     """Start times of the whole one-period windows in [t_start, t_stop] placed with the series' largest value
     (after t_start) mid-window."""
@@ -243,8 +275,12 @@ def _is_half(scene) -> bool:
     return scene.dim == 3 and abs(plate.lo[1] - tank.lo[1]) < 1e-9 and plate.hi[1] < tank.hi[1] - 1e-9
 
 
+PEAK_DURATION = 0.04   # s, plate_summary's default filter for the peak that converges in dt (`filtered`)
+PEAK_STEPS = 6         # a filtered peak is resolved when the run's largest step is under duration / this
+
+
 def plate_summary(run, *, t_start: float | None = None, threshold: float | None = None,
-                  suction: float = 0.05) -> dict:
+                  suction: float = 0.05, peak_duration: float = PEAK_DURATION) -> dict:
     """Impact figures of a plate_impact run: per sensor (paper's estimate `s<n>` and Shepard probe `p<n>`) the
     Impacts of each wave, with windows common to all sensors (placed on the uplift force's peaks), from
     `t_start` (default: the wave at full height at the plate, ramp + plate distance / c_g) to the end;
@@ -257,7 +293,11 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
     (`wave_bootstrap_error`, the waves drawn whole): `plate_significant` (the mean over the sensors of their
     significant peaks), `sensor_impulse` (the median over the sensors of their median impulse a wave) and
     `uplift_impulse_error`. On a half-width run the plate-wide figures are over the modelled sensors, the
-    centre line's counted once."""
+    centre line's counted once. The same peaks of each sensor's series filtered over `peak_duration` (s,
+    `filtered`): `significant_filtered` per sensor and `plate_significant_filtered` (with its error), the peak
+    that converges as dt falls; `peak_resolved` says whether the run's largest step after t_start was under
+    peak_duration / PEAK_STEPS (6: at the plate strip's last dt halving, 6 -> 3 ms, a 40 ms peak moved by 7 %;
+    docs/stability.md), and `dt_largest` gives that step."""
     from .scenes import mirror_sensor
     from .waves import LinearWave
 
@@ -275,13 +315,15 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
     windows = impact_windows(t, uplift, T, t_start)
     layout = sensor_layout(scene)
     sensors = {}
-    found = {}
+    found, smooth = {}, {}
     for name, (n, row, col, sx, sy) in layout.items():
         entry = dict(number=n, row=row, col=col, x=sx, y=sy)
         for kind, key in (("sensor", name), ("probe", f"p{n}")):
             im = impacts(t, run.probes[key], T, threshold=threshold, suction=suction, windows=windows)
             if kind == "sensor":
                 found[name] = im
+                smooth[name] = impacts(t, filtered(t, run.probes[key], peak_duration), T, threshold=threshold,
+                                       suction=suction, windows=windows)
             entry[kind] = dict(significant=im.significant, significant_error=im.significant_error,
                                waves=im.n, period=im.period,
                                max=float(im.peak.max()) if im.n else math.nan,
@@ -289,6 +331,7 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
                                oscillation=float(np.median(im.oscillation)) if im.n else math.nan,
                                impulse=float(np.median(im.impulse)) if im.n else math.nan,
                                duration=float(np.median(im.duration)) if im.n else math.nan)
+        entry["sensor"]["significant_filtered"] = smooth[name].significant
         sensors[n] = entry
     lags = row_lags(found, {k: v[1] for k, v in layout.items()})
     spacing = {r: float(np.mean([v[3] for v in layout.values() if v[1] == r])) for r in lags}
@@ -307,6 +350,9 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
     periods = [e["sensor"]["period"] for e in sensors.values() if np.isfinite(e["sensor"]["period"])]
     durations = [e["sensor"]["duration"] for e in sensors.values() if np.isfinite(e["sensor"]["duration"])]
     peaks, impulses = wave_table(found, windows, "peak"), wave_table(found, windows, "impulse")
+    smooth_peaks = wave_table(smooth, windows, "peak")
+    live = t >= t_start
+    dt_largest = float(np.diff(t[live]).max()) if np.count_nonzero(live) > 1 else math.nan
     up_impulse = wave_table({"uplift": up}, windows, "impulse")
     return dict(T=T, c=wave.c, t_start=t_start, t_end=float(t[-1]), threshold=threshold, windows=len(windows),
                 half_width=half, sensors=sensors, row_lags=lag_rows,
@@ -317,6 +363,10 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
                 uplift_impulse_error=wave_bootstrap_error(up_impulse, median_of_medians),
                 plate_significant=plate_mean_significant(peaks),
                 plate_significant_error=wave_bootstrap_error(peaks, plate_mean_significant),
+                peak_duration=peak_duration, dt_largest=dt_largest,
+                peak_resolved=bool(dt_largest <= peak_duration / PEAK_STEPS),
+                plate_significant_filtered=plate_mean_significant(smooth_peaks),
+                plate_significant_filtered_error=wave_bootstrap_error(smooth_peaks, plate_mean_significant),
                 sensor_impulse=median_of_medians(impulses),
                 sensor_impulse_error=wave_bootstrap_error(impulses, median_of_medians),
                 peak_range=(float(min(all_sig)), float(max(all_sig))) if all_sig else (math.nan,) * 2,

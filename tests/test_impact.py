@@ -179,3 +179,43 @@ def test_wave_bootstrap_error_follows_the_sensors_correlation():
         wave_bootstrap_error(np.ones(4), plate_mean_significant)
     with pytest.raises(ValueError, match="resamples"):
         wave_bootstrap_error(np.ones((2, 4)), plate_mean_significant, resamples=1)
+
+
+def test_filtered_is_exact_for_a_linear_series_on_uneven_steps_and_keeps_an_impulse():
+    from taisph.impact import filtered
+    rng = np.random.default_rng(3)
+    t = np.unique(rng.uniform(0.0, 10.0, 500))
+    p = 2.0 * t + 1.0
+    f = filtered(t, p, 0.5)
+    inside = (t > 0.3) & (t < 9.7)
+    assert np.abs(f[inside] - p[inside]).max() < 1e-9
+    # a pulse much briefer than the filter: its peak becomes its impulse over the duration
+    t = np.linspace(0.0, 1.0, 20001)
+    tau = 1e-3
+    p = np.exp(-((t - 0.5) / tau) ** 2)
+    assert filtered(t, p, 0.04).max() == pytest.approx(np.sqrt(np.pi) * tau / 0.04, rel=1e-6)
+
+
+def test_a_filtered_peak_does_not_grow_with_the_step_where_the_raw_one_does():
+    """The mechanism of the plate's raw peaks (docs/stability.md): a first contact is a pressure impulse J
+    delivered within one step, so its sampled peak is J/dt; over a fixed 40 ms the peak is J/0.04 at any dt."""
+    from taisph.impact import filtered
+    J = 30.0  # Pa s
+    peaks, smooth = [], []
+    for dt in (0.008, 0.004, 0.002, 0.001):
+        t = np.arange(0.0, 1.0, dt)
+        p = np.zeros_like(t)
+        p[len(t) // 2] = J / dt   # the impulse in one step (trapezoid: J over the two half-steps beside it)
+        peaks.append(p.max())
+        smooth.append(filtered(t, p, 0.04).max())
+    assert peaks[-1] / peaks[0] == pytest.approx(8.0)
+    assert max(smooth) / min(smooth) < 1.0 + 1e-9
+    assert smooth[0] == pytest.approx(J / 0.04)
+
+
+def test_filtered_refuses_bad_input():
+    from taisph.impact import filtered
+    with pytest.raises(ValueError, match="positive time"):
+        filtered([0.0, 1.0], [0.0, 1.0], 0.0)
+    with pytest.raises(ValueError, match="increase strictly"):
+        filtered([0.0, 0.0, 1.0], [0.0, 1.0, 2.0], 0.1)
