@@ -3,7 +3,7 @@
     python demos/plate_impact.py                  # coarse (dx = 8 cm, whole width, to 12 s): under 30 min on 2 cores
     python demos/plate_impact.py --quick          # dx = 10 cm, half width, plate 1.2 m out, to 5.2 s: every output
     python demos/plate_impact.py --paper          # the paper's dx = 5 cm, 40 s (hours on a CPU; use a GPU)
-    python demos/plate_impact.py --dx 0.05 --t-end 14 --symmetry --variants corrected --out runs/pi
+    python demos/plate_impact.py --dx 0.05 --t-end 14 --symmetry --preset density_source --variants corrected
     python demos/plate_impact.py --dx 0.05 --preconditioner multilevel --threads 1   # one thread, fewer CG iterations
 
 H = 0.125 m, T = 1.4 s in 0.8 m of water; a 0.75 m square plate 0.3 H above still water, its leading edge 3.0 m
@@ -20,9 +20,11 @@ default) is one run file under --out. Written beside them:
 
 The defaults are coarse so that a CPU finishes: at dx = 8 cm the wave is H/dx = 1.6 and the 3.75 cm air gap
 is 0.47 spacings, so first contact comes early and peaks are smeared. dx must divide the 0.8 m depth.
---symmetry models half the width with a plane of mirror ghosts at the centre line (sensors at y < 0 are then
-read from their mirror twins); it is exact until the first impact but not the default, because with the wall
-contact rule on its impacts differ from the whole width's beyond run-to-run scatter (README, plate impact).
+--preset names the formulation (taisph.presets; default the plate scene's, "density_source": the projection's
+plate loads are not yet understood, docs/stability.md). --symmetry models half the width with a plane of mirror
+ghosts at the centre line (sensors at y < 0 are then read from their mirror twins); the projection does not
+support it yet; it is exact until the first impact but not the default, because with the wall contact rule on its impacts differ from the whole width's
+beyond run-to-run scatter (README, plate impact).
 """
 import argparse
 import json
@@ -37,6 +39,7 @@ import taisph
 from taisph import backend, scenes
 from taisph.errors import SimulationError
 from taisph.impact import plate_summary, sensor_layout
+from taisph.presets import PRESETS
 from taisph.vtk import export_run
 
 FIG4_SENSORS = (1, 9, 13)
@@ -53,6 +56,8 @@ def parse(argv=None):
                     "width's: see the README)")
     ap.add_argument("--width", type=float, default=None, help="flume width (m), an even number of dx; default the "
                     "nearest such to 1.5 m (1.44 m at dx = 0.08 m; --quick: 1.0)")
+    ap.add_argument("--preset", default=None, choices=list(PRESETS),
+                    help="the named formulation (taisph.presets; default the scene's, density_source)")
     ap.add_argument("--quick", action="store_true", help="dx = 0.1 m, 1.0 m wide, half width, the plate 1.2 m from "
                     "the paddle (not 3.0), one ramp period, to 5.2 s: every output from "
                     "one analysed impact, fast (one wave: no standard errors, not the paper's geometry)")
@@ -91,7 +96,7 @@ def build(a, variant):
         warnings.simplefilter("always")
         scene = scenes.plate_impact(dim=3, dx=a.dx, t_end=a.t_end, width=a.width, symmetry=a.symmetry,
                                     ramp_periods=a.ramp, plate_x=a.plate_x, working_length=a.working_length,
-                                    variant=variant, cg_preconditioner=a.preconditioner)
+                                    variant=variant, preset=a.preset, cg_preconditioner=a.preconditioner)
     return scene, [str(w.message) for w in caught]
 
 
@@ -246,7 +251,8 @@ def fmt(v: float, spec: str = ".0f") -> str:
 
 def write_summary(out, a, scene, costs, summaries, warnings_, render_info, files, failed=None):
     lines = [f"# Plate impact, dx = {scene.dx} m, to {a.t_end} s ({'half width, symmetry plane' if a.symmetry else 'whole width'})",
-             "", f"taisph {taisph.__version__}, arch {backend.current().arch} {backend.current().precision}; the plate's "
+             "", f"taisph {taisph.__version__}, arch {backend.current().arch} {backend.current().precision}; preset "
+             f"{scene.numerics.preset}; the plate's "
              f"leading edge {a.plate_x:g} m from the paddle" + ("" if a.plate_x == 3.0 else " (the paper's: 3.0 m)"),
              ""]
     if warnings_:
@@ -278,7 +284,11 @@ def write_summary(out, a, scene, costs, summaries, warnings_, render_info, files
         suc = np.nanmedian([e["sensor"]["suction_share"] for e in s["sensors"].values()])
         waves = f"{s['windows']} wave{'' if s['windows'] == 1 else 's'}"
         lines += [f"- **{label}**: {waves} analysed from {s['t_start']:.1f} s; plate mean of the sensors' "
-                  f"significant peaks {fmt(s['plate_significant'])} ± {fmt(s['plate_significant_error'])} Pa, "
+                  f"significant peaks {fmt(s['plate_significant'])} ± {fmt(s['plate_significant_error'])} Pa "
+                  f"(filtered over {1e3 * s['peak_duration']:.0f} ms: {fmt(s['plate_significant_filtered'])} ± "
+                  f"{fmt(s['plate_significant_filtered_error'])} Pa, the peak that converges in dt; "
+                  f"{'resolved' if s['peak_resolved'] else 'NOT resolved'}: the largest step "
+                  f"{fmt(1e3 * s['dt_largest'], '.3g')} ms against {1e3 * s['peak_duration'] / 6:.3g} ms), "
                   f"sensors' impulse (median) {fmt(s['sensor_impulse'], '.3g')} ± "
                   f"{fmt(s['sensor_impulse_error'], '.2g')} Pa s; sensor peaks every "
                   f"{fmt(s['sensor_period'], '.3f')} s (median; T = {s['T']}), uplift every "

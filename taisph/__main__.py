@@ -1,10 +1,11 @@
-"""Command line: `python -m taisph scenes | run | bench | render | vtk` (see README)."""
+"""Command line: `python -m taisph scenes | presets | run | bench | render | vtk` (see README)."""
 from __future__ import annotations
 
 import argparse
 import sys
 
 from . import scenes
+from .presets import DEFAULT_PRESET, PRESETS
 
 
 def _run(args):
@@ -24,7 +25,7 @@ def _run(args):
     else:
         if args.scene is None or args.out is None:
             raise ValueError("give a scene name and --out RUN.h5 (or --resume RUN.h5)")
-        kw = dict(dim=args.dim, variant=args.variant)
+        kw = dict(dim=args.dim, variant=args.variant, preset=args.preset)
         if args.dx is not None:
             kw["dx"] = args.dx
         if args.t_end is not None:
@@ -33,7 +34,7 @@ def _run(args):
         t_end, out = scene.t_end, args.out
         sim = Simulation(scene)
         print(f"[taisph] {scene.name}: {sim.n:,} particles ({sim.data.n_fluid:,} fluid), dx = {scene.dx:g} m, "
-              f"{scene.numerics.variant}, to t = {scene.t_end:g} s -> {out}", file=sys.stderr)
+              f"{scene.numerics.variant}, preset {scene.numerics.preset}, to t = {scene.t_end:g} s -> {out}", file=sys.stderr)
     every = args.snapshot_every
     if every is None and args.resume is None:
         every = scene.t_end / 20
@@ -47,6 +48,12 @@ def _run(args):
 def _scenes(_args):
     for name, (_, text) in scenes.SCENES.items():
         print(f"{name:14s} {text}")
+    return 0
+
+
+def _presets(_args):
+    from .presets import describe
+    print(describe())
     return 0
 
 
@@ -90,6 +97,8 @@ def main(argv=None) -> int:
     r.add_argument("--dx", type=float, default=None, help="particle spacing (m)")
     r.add_argument("--t-end", type=float, default=None, help="simulated time (s)")
     r.add_argument("--variant", choices=("standard", "corrected"), default="corrected")
+    r.add_argument("--preset", choices=list(PRESETS), default=None,
+                   help=f"the named formulation (default {DEFAULT_PRESET}; `python -m taisph presets` lists them)")
     r.add_argument("--arch", choices=("auto", "cpu", "cuda"), default="auto")
     r.add_argument("--precision", choices=("auto", "f64", "f32"), default="auto")
     r.add_argument("--out", default=None, help="run file to write (HDF5)")
@@ -101,6 +110,8 @@ def main(argv=None) -> int:
     r.set_defaults(func=_run)
     s = sub.add_parser("scenes", help="list the named scenes")
     s.set_defaults(func=_scenes)
+    pr = sub.add_parser("presets", help="list the named formulations with their citations and settings")
+    pr.set_defaults(func=_presets)
     b = sub.add_parser("bench", help="time the 3D hydrostatic tank at two sizes")
     b.add_argument("--json", action="store_true", help="one JSON object per case")
     b.add_argument("--sizes", type=int, nargs="+", default=[50_000, 231_000])

@@ -148,8 +148,12 @@ class ForceSampler:
     """Sensors (Pa, the normal force over the patch area) and force gauges (N, or N/m in 2D, one component per
     axis), from the same pair sum over wall particles."""
 
-    def __init__(self, particles, scene, data, *, h: float, mass: float, rho0: float):
+    def __init__(self, particles, scene, data, *, h: float, mass: float, rho0: float,
+                 reference_volume: bool = False):
         self.pt = particles
+        # the water's volumes m / rho_j (summation density) or m / rho0 (reference_volume: the projection,
+        # sampled at r^{n+1}, where the summation density of r* no longer applies and rho^n is held at rho0)
+        self.reference_volume = bool(reference_volume)
         self.dim = particles.dim
         self.sensors, self.forces = list(scene.sensors), list(scene.forces)
         members, sides, areas = _wall_sets(scene, data)
@@ -224,7 +228,8 @@ class ForceSampler:
                         ok = (xj[a] - self.side_level[r]) * self.side_sign[r] > 0
                     if ok:
                         gw = grad_w_cubic(xi - xj, self.h_inv, self.a_d)
-                        acc += self.mass / self.pt.rho[j] * (self.pt.p[i] + self.pt.p[j]) * gw
+                        rho_j = self.rho0 if ti.static(self.reference_volume) else self.pt.rho[j]
+                        acc += self.mass / rho_j * (self.pt.p[i] + self.pt.p[j]) * gw
             self.F[r] += -(self.mass / self.rho0) * self.member_volume[m] * acc
 
 

@@ -12,6 +12,8 @@ from dataclasses import asdict, dataclass, field, fields, replace
 
 import numpy as np
 
+from .presets import CUSTOM as CUSTOM_PRESET, DEFAULT_PRESET, preset as _preset
+
 # Scene.from_dict(check_lattice=False) reads run files written before the whole-dx rule existed
 _CHECK_LATTICE = contextvars.ContextVar("taisph_check_lattice", default=True)
 
@@ -328,15 +330,25 @@ def _as_run(numerics: dict) -> dict:
         numerics["plate_contact"] = numerics.get("wall_contact", Numerics.wall_contact)
     numerics.setdefault("plate_top_contact", numerics["plate_contact"])
     numerics.setdefault("speed_limit", 0.0)
+    numerics.setdefault("preset", CUSTOM_PRESET)   # files written before presets (2026-12-24)
     return numerics
+
+
+def _field_default(name: str):
+    return next(f.default for f in fields(Numerics) if f.name == name)
 
 
 @dataclass(frozen=True)
 class Numerics:
+    """Every numerical choice of a run. The field defaults are the default preset's (taisph.presets,
+    "projection"); `Numerics.from_preset(name, **overrides)` starts from another named formulation, and
+    `preset` records which one a run started from ("custom": given field by field)."""
+
+    preset: str = DEFAULT_PRESET        # the named formulation these numerics started from (taisph.presets)
     variant: str = "corrected"          # one of VARIANTS
     h_factor: float = 1.3               # smoothing length h = h_factor * dx
-    courant: float = 0.2                # dt <= courant * h / u_max
-    force_factor: float = 0.075         # dt <= force_factor * sqrt(h / g)
+    courant: float = 0.25               # dt <= courant * h / u_max
+    force_factor: float = 0.25          # dt <= force_factor * sqrt(h / g) (Monaghan 1992's 0.25)
     dt_max: float | None = None         # s, optional hard cap on the time step
     dt_floor: float = 0.01              # a CFL step under this fraction of the other limits (force, viscous,
     #                                     dt_max) stops the run with TimeStepCollapseError (0: off)
@@ -349,7 +361,7 @@ class Numerics:
     #                                     aggregation over the neighbour grid's cells and their blocks)
     pressure_guess: str = "previous"    # CG's initial guess: "previous" (p^n, warm start), "extrapolated"
     #                                     (p^n + dt_n/dt_{n-1} (p^n - p^{n-1})) or "zero" (cold start)
-    free_surface: str = "density"       # free-surface detector: "density" (Eq. 20), "divergence" (div r, Lee 2008)
+    free_surface: str = "density_open"  # free-surface detector: "density" (Eq. 20), "divergence" (div r, Lee 2008)
     #                                     "geometric" (open space within 1.5 dx; pressure.open_beside) or
     #                                     "density_open" (Eq. 20 where open space confirms it)
     free_surface_ratio: float = 0.99    # Eq. (20): rho* < ratio * rho_ref marks a free-surface (p = 0) particle
@@ -372,7 +384,8 @@ class Numerics:
     wall_contact: float = 0.4           # no fluid centre nearer than this * dx to a wall face (0: off; operators)
     plate_contact: float = 0.0          # the same at a plate's underside (Kind.PLATE, face normal down; 0: off, so
     #                                     the loads the waves slam into it all come from pressure; a 2D strip
-    #                                     takes 0.2, scenes.PLATE_STRIP_NUMERICS; docs/stability.md, plate impact)
+    #                                     takes 0.2, the presets' "plate_strip" setting; docs/stability.md,
+    #                                     plate impact)
     plate_top_contact: float = 0.4      # the same at a plate's top and side faces (every SolidBox's): holds green
     #                                     water on the plate, which pressure alone let through a plate two layers
     #                                     thick (docs/stability.md, plate impact); a 2-layer plate's lower
@@ -388,9 +401,9 @@ class Numerics:
     #                                     D = A h |u| dt, nothing at rest; operators.shift)
     artificial_viscosity: float = 0.0   # alpha of Scene.nu_artificial = alpha h sqrt(g d) (0: off)
     hydrostatic_consistency: bool = True  # add sum_j c_ij rho0 g.x_ij to fluid rows (exact hydrostatics)
-    source: str = "density"             # PPE source: "density" (Eq. 11), "mixed" (div u*/dt + relaxed Eq. 11) or
+    source: str = "projection"          # PPE source: "density" (Eq. 11), "mixed" (div u*/dt + relaxed Eq. 11) or
     #                                     "projection" (div u*/dt; the density error corrected in positions only)
-    density_relaxation: float = 1.5     # gain beta of the density source (1 = Eq. 11; see pressure.assemble); with
+    density_relaxation: float = 1.0     # gain beta of the density source (1 = Eq. 11; see pressure.assemble); with
     #                                     "projection" the fraction of the density error its position correction
     #                                     removes each step (pressure.density_rhs)
     skin_factor: float = 0.4            # neighbour-list skin, in units of h
@@ -415,7 +428,23 @@ class Numerics:
         """Lattice layers that cover the kernel support 2h: the default wall thickness in spacings."""
         return int(math.ceil(2.0 * self.h_factor - 1e-9))
 
+    @classmethod
+    def from_preset(cls, name: str = DEFAULT_PRESET, **overrides) -> "Numerics":
+        """The named formulation `name` (taisph.presets.PRESETS), then `overrides` field by field."""
+        unknown = set(overrides) - {f.name for f in fields(cls)}
+        if unknown:
+            raise ValueError(f"Numerics has no fields {sorted(unknown)}")
+        return cls(**{**_preset(name).settings, **overrides, "preset": name})
+
     def __post_init__(self):
+        if self.preset != CUSTOM_PRESET:
+            named = _preset(self.preset)   # refuses an unknown name
+            default = _preset(DEFAULT_PRESET).settings
+            differ = [k for k, v in named.settings.items() if default.get(k, _field_default(k)) != v]
+            if differ and all(getattr(self, k) == default.get(k, _field_default(k)) for k in differ):
+                raise ValueError(f"Numerics(preset={self.preset!r}) labels the numerics but does not set them: "
+                                 f"use Numerics.from_preset({self.preset!r}, ...) (or a scene's preset=...), which "
+                                 f"sets {', '.join(differ)}")
         if self.variant not in VARIANTS:
             raise ValueError(f"variant={self.variant!r} is not known: choose one of {', '.join(VARIANTS)}")
         if self.predictor == "half" and self.source == "mixed":
@@ -539,6 +568,10 @@ class Scene:
         if self.mirror and self.dim != 3:
             raise ValueError("mirror=True makes the tank's y = lo face a plane of symmetry: a 3D scene needs it; "
                              "a 2D scene is already a slice")
+        if self.mirror and self.numerics.source == "projection":
+            raise ValueError("Numerics.source='projection' (the default preset's) does not support a mirror plane yet "
+                             "(mirror=True, e.g. plate_impact(symmetry=True)): use preset='density_source' "
+                             "(source='density'), or model the whole width")
         parts = [("tank", self.tank)] + [(f"fluid[{i}]", b) for i, b in enumerate(self.fluid)] \
             + [(f"solids[{i}]", b) for i, b in enumerate(self.solids)]
         for label, box in parts:

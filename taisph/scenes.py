@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 
+from .presets import preset as _preset, scene_default
 from .scene import (LATTICE_TOL, DampingZone, FluidBlock, Fluid, ForceGauge, Numerics, PressureProbe, Scene, Sensor,
                     Slope, SolidBox, SurgeFront, Tank, WaveGauge, WaveMaker, whole_spacings)
 
@@ -16,16 +17,26 @@ def _finite(**values):
             raise ValueError(f"{name}={v!r} must be a finite number (SI units: m, s)")
 
 
-def _numerics(numerics, variant, overrides, **scene_defaults):
-    """The scene's Numerics: `numerics` as given, or else Numerics() with the scene's own defaults; then the
-    variant and the caller's keyword overrides."""
+def _numerics(numerics, variant, overrides, preset, kinds=(), scene=""):
+    """The scene's Numerics: `numerics` as given, or else the named `preset` (None: the scene's default,
+    presets.scene_default) with its settings for these scene kinds (taisph.presets); then the variant and the
+    caller's keyword overrides."""
     from dataclasses import replace
-    base = numerics if numerics is not None else Numerics(**scene_defaults)
-    return replace(base, variant=variant, **overrides)
+    if numerics is not None:
+        if preset is not None:
+            raise ValueError(f"give numerics= or preset= (got both, preset={preset!r}): a preset is a whole set of "
+                             f"numerics; change single fields by keyword (e.g. courant=0.2)")
+        return replace(numerics, variant=variant, **overrides)
+    named = _preset(scene_default(scene) if preset is None else preset)
+    extra = {}
+    for kind in kinds:
+        extra.update(named.scene_settings.get(kind, {}))
+    return Numerics.from_preset(named.name, **{**extra, **overrides, "variant": variant})
 
 
 def hydrostatic(dim: int = 2, dx: float = 0.04, depth: float = 0.8, length: float = 0.8, width: float = 0.4,
                 freeboard: float = 0.2, t_end: float = 10.0, variant: str = "corrected",
+                preset: str | None = None,
                 numerics: Numerics | None = None, material: Fluid | None = None, **numerics_overrides) -> Scene:
     """Still water of `depth` (m) in a tank `length` (m) long (and `width` (m) wide in 3D).
 
@@ -34,12 +45,16 @@ def hydrostatic(dim: int = 2, dx: float = 0.04, depth: float = 0.8, length: floa
     bed. Gauge `surface` reads the free-surface elevation above the middle of the tank (exact: `depth`). Force
     `bed_force` is the force on the bed's wall layers (exact: the water's weight, rho0 g depth length [width]).
 
-    The artificial viscosity defaults to 0.01 (Scene.nu_artificial), as in the wave scenes: without it a surface
+    `preset` names the formulation (taisph.presets; None: the scene's default, here "projection"); `numerics`
+    gives one field by field instead; keywords change single fields of either.
+
+    The artificial viscosity defaults to 0.01 (Scene.nu_artificial, the preset's "hydrostatic" setting), as in
+    the wave scenes: without it a surface
     mode grows at about 0.7/s from 8 s and the 2D tank at dx = 0.02 m blows up at 16.8 s; with it the kinetic
     energy decays to 1e-14 M g d by 30 s (docs/stability.md, the stability suite).
     """
     _finite(dx=dx, depth=depth, length=length, width=width, freeboard=freeboard, t_end=t_end)
-    numerics = _numerics(numerics, variant, numerics_overrides, artificial_viscosity=0.01)
+    numerics = _numerics(numerics, variant, numerics_overrides, preset, ("hydrostatic",), "hydrostatic")
     horizontal = (length,) if dim == 2 else (length, width)
     if dim not in (2, 3):
         raise ValueError(f"dim={dim!r} must be 2 or 3")
@@ -59,7 +74,8 @@ def hydrostatic(dim: int = 2, dx: float = 0.04, depth: float = 0.8, length: floa
 
 
 def dam_break(dim: int = 2, a: float = 0.146, dx: float | None = None, width: float | None = None,
-              t_end: float | None = None, variant: str = "corrected", numerics: Numerics | None = None,
+              t_end: float | None = None, variant: str = "corrected", preset: str | None = None,
+                 numerics: Numerics | None = None,
               material: Fluid | None = None, **numerics_overrides) -> Scene:
     """A water column a x 2a (m) released at t = 0 on a dry bed against the left wall of a tank 4a long and 3a
     high (Koshizuka & Oka 1996, a = 0.146 m; Martin & Moyce 1952 with n^2 = 2). In 3D the column spans the
@@ -86,7 +102,7 @@ def dam_break(dim: int = 2, a: float = 0.146, dx: float | None = None, width: fl
     g = (material or Fluid()).g
     if t_end is None:
         t_end = 3.5 / (2 * g / a) ** 0.5 if g > 0 else 1.0
-    numerics = _numerics(numerics, variant, numerics_overrides)
+    numerics = _numerics(numerics, variant, numerics_overrides, preset, (), "dam_break")
     width = a if width is None else width
     across = () if dim == 2 else (width,)
     mid = () if dim == 2 else (0.5 * width,)
@@ -109,8 +125,8 @@ MARRONE_SENSORS = (("P1", 0.006), ("P2", 0.030), ("P3", 0.060), ("P4", 0.160))
 
 
 def dam_break_wall(dim: int = 2, H: float = 0.6, dx: float | None = None, t_end: float | None = None,
-                   variant: str = "corrected", numerics: Numerics | None = None, material: Fluid | None = None,
-                   **numerics_overrides) -> Scene:
+                   variant: str = "corrected", preset: str | None = None, numerics: Numerics | None = None,
+                   material: Fluid | None = None, **numerics_overrides) -> Scene:
     """The dam break of Zhou et al. (1999) / Marrone et al. (2011): a column 2H wide and H high (H = 0.6 m) at
     the left of a tank 5.366H long (rounded to whole spacings) and 3H high, whose surge hits the far wall.
 
@@ -135,7 +151,7 @@ def dam_break_wall(dim: int = 2, H: float = 0.6, dx: float | None = None, t_end:
     g = (material or Fluid()).g
     if t_end is None:
         t_end = 7.0 / (g / H) ** 0.5 if g > 0 else 1.0
-    numerics = _numerics(numerics, variant, numerics_overrides)
+    numerics = _numerics(numerics, variant, numerics_overrides, preset, (), "dam_break_wall")
     tank = Tank(lo=(0.0, 0.0), hi=(length, 3 * H))
     column = FluidBlock(lo=(0.0, 0.0), hi=(2 * H, H))
     probes = tuple(PressureProbe(name, (length, z / 0.6 * H)) for name, z in MARRONE_SENSORS)
@@ -148,24 +164,14 @@ def dam_break_wall(dim: int = 2, H: float = 0.6, dx: float | None = None, t_end:
 REFLECTION_SPACING = (0.0, 0.1, 0.25)
 
 
-# The wave scenes' numerics (docs/stability.md items 12, 17 and 18). plate_impact takes the flume's and adds
-# its own: with the paper's full-step predictor the wave reached the plate 10.7 % low (2D, dx = 0.05 m).
-FLUME_NUMERICS = dict(predictor="half", artificial_viscosity=0.02)
-SLOPE_NUMERICS = dict(particle_contact=0.5)  # and on the slope absorber, whose breaking shoreline needs it
-PLATE_NUMERICS = dict(wall_wet="contact")    # a dry plate reads 0, not suction across the air gap
-# and in 2D the contact rule at the plate's underside too, at 0.2 dx: the water under a strip can only run along
-# it, and at dx = 0.025 m it crept into the plate's lowest layer and broke the solve; at 0.04-0.05 m the margin
-# changed the loads by less than their standard errors, while in 3D at dx = 0.1 m it cut the peaks by a third
-# (its 2 cm are half the air gap), so 3D keeps the underside free (docs/stability.md, plate impact)
-PLATE_STRIP_NUMERICS = dict(plate_contact=0.2)
 
 
 def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.8, dx: float = 0.04,
                absorber: str = "damping", working_length: float = 3.8, damping_length: float | None = None,
                sigma_max: float = 10.0, slope: float = 1 / 20, width: float = 0.4, freeboard: float | None = None,
                ramp_periods: float = 2.0, second_order: bool = False, gauges: tuple = (1.0, 2.0, 3.0, 3.75),
-               t_end: float = 14.0, variant: str = "corrected", numerics: Numerics | None = None,
-               material: Fluid | None = None, **numerics_overrides) -> Scene:
+               t_end: float = 14.0, variant: str = "corrected", preset: str | None = None,
+               numerics: Numerics | None = None, material: Fluid | None = None, **numerics_overrides) -> Scene:
     """A numerical wave flume (Sec. 3.1 of Zheng et al. 2014): a piston paddle (Biesel's stroke for the regular
     wave H (m), T (s) in `depth` (m), ramped over `ramp_periods`) at the left, `working_length` (m) of flat bed,
     then an absorber: "damping" (a damping zone of `damping_length`, default one wavelength, with `sigma_max`
@@ -179,12 +185,14 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
     (with `variant` and the keyword overrides): set its artificial_viscosity yourself (a warning says so when
     it is 0). 3D: `width` (m) wide, gauges on the centre line.
 
-    Numerics defaults (FLUME_NUMERICS): the pressure is solved half a step ahead (predictor="half"): the paper's
-    full-step predictor damps a wave by (pi/2) omega dt per period, 6 % of its height over one wavelength at
-    dx = 0.04 m (docs/stability.md, wave height); and an artificial viscosity of 0.02 (Scene.nu_artificial):
+    Numerics: the preset's (None: this scene's default, "density_source", presets.SCENE_PRESETS: the
+    projection's waves decay 1.16 % a metre and run 2.3 % long) with its "wave_flume" settings: the pressure
+    is solved half a step ahead (predictor="half"): the paper's full-step predictor damps a wave by
+    (pi/2) omega dt per period, 6 % of its height over one wavelength at dx = 0.04 m (docs/stability.md,
+    wave height); and an artificial viscosity of 0.02 (Scene.nu_artificial):
     without one the surface next to the paddle disorders and the run fails within three periods at full height
     (docs/stability.md, wave paddle), and 0.01 no longer holds it once the predictor's damping is gone. With
-    absorber="slope" also the particle contact rule at 0.5 dx (SLOPE_NUMERICS, Numerics.particle_contact):
+    absorber="slope" also its "slope" setting, the particle contact rule at 0.5 dx (Numerics.particle_contact):
     without it the waves breaking on the shoreline stack particles into a clump the solve cannot handle (11.4 s
     at dx = 0.04 m, docs/stability.md, clumps); the damping zone has no breaking, and the rule would lengthen its
     waves by 0.4-0.6 % (measured)."""
@@ -218,8 +226,8 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
                       "then disorder next to the paddle within about three periods (docs/stability.md, wave paddle). "
                       "Pass artificial_viscosity=0.02 (the scene's default) unless that is what you test.",
                       UserWarning, stacklevel=2)
-    defaults = dict(FLUME_NUMERICS, **(SLOPE_NUMERICS if absorber == "slope" else {}))
-    numerics = _numerics(numerics, variant, numerics_overrides, **defaults)
+    numerics = _numerics(numerics, variant, numerics_overrides, preset,
+                         ("wave_flume",) + (("slope",) if absorber == "slope" else ()), "wave_flume")
     room = math.ceil((0.5 * stroke + 2 * dx) / dx) * dx  # behind the paddle at full retraction, 2 dx spare
     x_p = room + numerics.support_layers * dx  # the paddle is as thick as the tank's walls
     x_abs = x_p + working_length
@@ -283,8 +291,8 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
                  plate_width: float = 0.75, thickness: float | None = None, width: float | None = None,
                  symmetry: bool = False, plate: bool = True, sensors: tuple | None = None,
                  working_length: float = 3.8, absorber: str = "damping", ramp_periods: float = 2.0,
-                 t_end: float = 14.0, variant: str = "corrected", numerics: Numerics | None = None,
-                 material: Fluid | None = None, **numerics_overrides) -> Scene:
+                 t_end: float = 14.0, variant: str = "corrected", preset: str | None = None,
+                 numerics: Numerics | None = None, material: Fluid | None = None, **numerics_overrides) -> Scene:
     """Regular waves slamming the underside of a fixed horizontal plate (Sec. 3.2 of Zheng et al. 2014): the
     `wave_flume` (H, T, depth, absorber, working_length, ramp as there) with a plate `plate_length` x
     `plate_width` (m; 0.75 x 0.75) whose underside is `clearance` (m; None: 0.3 H) above still water and whose
@@ -296,20 +304,21 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
     under the plate at `sensors` ((along x from the leading edge, across y from the centre line) in m; None:
     the paper's 5 x 5 layout, numbered by `sensor_number`); force `uplift` on the plate (`uplift_z` is the
     uplift). The probes leave out the hydrostatic term rho g (z_j - z_probe), which across an air gap would
-    read suction, and the walls default to wall_wet = "contact" for the same reason (pressure.py). Gauges g100, g200, L1 as in the flume, and g<plate_x in cm> at the
-    plate's leading edge (g300). `symmetry`: model the half y >= 0 of the flume, the
-    centre line a plane of symmetry (Scene.mirror: mirror ghosts of the water, walls and plate near it, so
-    the water there sees the other half as it would be), keeping the sensors with y >= 0 (the centre-line
-    ones read their half patch) and the uplift of the plate's half; `mirror_sensor` gives the twin of a sensor
-    that is left out. `plate=False`
-    removes the plate (and its sensors) to measure the incident wave at its position. 2D: the plate is a
-    strip across the flume, the sensors those on its centre line.
+    read suction, and the walls default to wall_wet = "contact" for the same reason (pressure.py). Gauges
+    g100, g200, L1 as in the flume, and g<plate_x in cm> at the plate's leading edge (g300).
+    `symmetry`: model the half y >= 0 of the flume, the centre line a plane of symmetry (Scene.mirror: mirror
+    ghosts of the water, walls and plate near it, so the water there sees the other half as it would be),
+    keeping the sensors with y >= 0 (the centre-line ones read their half patch) and the uplift of the plate's
+    half; `mirror_sensor` gives the twin of a sensor that is left out; the projection source does not support
+    a mirror plane yet. `plate=False` removes the plate (and its sensors) to measure the incident wave at its
+    position. 2D: the plate is a strip across the flume, the sensors those on its centre line.
 
-    Numerics: the wave flume's (FLUME_NUMERICS: the pressure solved half a step ahead, artificial viscosity
-    0.02) plus PLATE_NUMERICS (wall_wet="contact"), and in 2D PLATE_STRIP_NUMERICS (plate_contact=0.2: the
-    contact rule at the strip's underside; every plate has it at its top and sides). The paper's full-step predictor (predictor="full",
-    artificial_viscosity=0.01) brings the wave to the plate 10.7 % low (2D, dx = 0.05 m, plate removed),
-    against 4.5 % with the half step.
+    Numerics: the preset's (None: this scene's default, "density_source", presets.SCENE_PRESETS: the
+    projection's plate loads are 2-4 times lower and not yet understood) with its "wave_flume" and "plate"
+    settings (the pressure solved half a step ahead, artificial viscosity 0.02, wall_wet="contact"), and in 2D its
+    "plate_strip" ones (plate_contact=0.2: the contact rule at the strip's underside; every plate has it at its
+    top and sides). The paper's full-step predictor (predictor="full", artificial_viscosity=0.01) brings the
+    wave to the plate 10.7 % low (2D, dx = 0.05 m, plate removed), against 4.5 % with the half step.
 
     Default width: the paper gives none, and its 231,424 particles fit no plausible width at dx = 5 cm with
     its 5 m domain. 1.5 m = 2 B leaves B/2 of water beside the plate on each side, so the water that the
@@ -343,8 +352,11 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
     if not plate_length > 0 or not plate_width > 0:
         raise ValueError(f"the plate {plate_length!r} x {plate_width!r} m must have positive sides")
     if numerics is None:
-        for name, value in {**PLATE_NUMERICS, **(PLATE_STRIP_NUMERICS if dim == 2 else {})}.items():
-            numerics_overrides.setdefault(name, value)
+        preset = scene_default("plate_impact") if preset is None else preset
+        named = _preset(preset)
+        for kind in ("plate",) + (("plate_strip",) if dim == 2 else ()):
+            for name, value in named.scene_settings.get(kind, {}).items():
+                numerics_overrides.setdefault(name, value)
     from .waves import LinearWave, PistonMotion
     g = (material or Fluid()).g
     near = 0.5 * PistonMotion(LinearWave(H=H, T=T, d=depth, g=g), ramp_periods=ramp_periods).stroke + 2 * dx
@@ -357,7 +369,8 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
     base = wave_flume(dim=dim, H=H, T=T, depth=depth, dx=dx, absorber=absorber, working_length=working_length,
                       width=0.5 * width if symmetry else width, ramp_periods=ramp_periods,
                       gauges=(1.0, 2.0, plate_x),
-                      t_end=t_end, variant=variant, numerics=numerics, material=material, **numerics_overrides)
+                      t_end=t_end, variant=variant, preset=preset, numerics=numerics, material=material,
+                      **numerics_overrides)
     x_p = base.wave_maker.x
     thickness = 2 * dx if thickness is None else thickness
     if not thickness >= 2 * dx * (1 - 1e-9):

@@ -7,9 +7,11 @@ One step (Secs. 2.2-2.4 of Zheng et al. 2014):
     if a particle moved more than skin/2, re-bin and rebuild the candidates at r*;
  3. filter the pairs within 2h at r* ("direct": walk them from the cells again), rho* (Eq. 12), L_i* (Eq. 17),
     free surface (Eq. 20);
- 4. PPE assembly and CG solve (Eqs. 11, 19); probes sampled on p^{n+1} at r*;
+ 4. PPE assembly and CG solve (Eqs. 11, 19); probes sampled on p^{n+1} at r*, and with the density source the
+    sensors and forces too;
  5. pressure acceleration, the wall (and optional particle) contact rules, corrector and second-order position
-    update (Eqs. 13, 15, 18).
+    update (Eqs. 13, 15, 18); with the projection source its density correction, then the sensors and forces
+    on p^{n+1} at r^{n+1} (Simulation._sample_walls).
 """
 from __future__ import annotations
 
@@ -169,11 +171,9 @@ class Simulation:
         self.integ = Integrator(pt, self.gravity, num.position_update)
         # source "projection": the density correction's displacement (PressureSolver.density_rhs)
         self.dr = ti.Vector.field(dim, float, shape=pt.capacity) if num.source == "projection" else None
-        if self.dr is not None and scene.mirror:
-            raise ValueError("Numerics.source='projection' does not support a mirror plane yet (Scene.mirror=True): "
-                             "use source='density', or model the whole width")
         self.probes = ProbeSampler(pt, self.grid, scene.probes, h=self.h, gravity=self.gravity, mass=data.mass)
-        self.forces = ForceSampler(pt, scene, data, h=self.h, mass=data.mass, rho0=scene.material.rho0)
+        self.forces = ForceSampler(pt, scene, data, h=self.h, mass=data.mass, rho0=scene.material.rho0,
+                                   reference_volume=num.source == "projection")
         self.gauges = LineSampler(pt, scene)
         self.corrected = num.variant == "corrected"
         self.motion = None
@@ -217,6 +217,20 @@ class Simulation:
                          g=self.scene.material.g, nu=self.scene.material.nu + self.scene.nu_artificial,
                          dt_max=num.dt_max,
                          force_factor=num.force_factor)
+
+    def _sample_walls(self, k: int, t: float, p_probe, p_cap: float):
+        """Sensors (Eqs. 21-22) and force gauges on p^{n+1}, where the formulation holds the density at rho0:
+        their pair sum over wall particles depends on the wall-water gap, and r* carries the predictor's
+        excursion g dt^2 towards the bed (8 % of dx at the velocity CFL in still water, dx = 0.02 m), which the
+        density source removes at r* and the projection only at r^{n+1} (docs/stability.md, sensors under the
+        projection). Then every sample is checked."""
+        p_sensor, force = self.forces.sample(self.pairs)
+        self.samples["probes"] = np.concatenate([p_probe, p_sensor])
+        self.samples["wet"] = self.probes.last_wet
+        self.samples["forces"] = force
+        if k == 1:
+            warn_probes(self.scene, self.probes.last_wet)
+        self._check_samples(k, t, p_cap)
 
     def step(self, dt: float | None = None) -> dict:
         k, t = self.step_count + 1, self.t
@@ -311,13 +325,8 @@ class Simulation:
                                      pressure=f"{p_big:.3g} Pa", **self._where(worst))
         mirror.sync("p")
         p_probe = self.probes.sample()
-        p_sensor, force = self.forces.sample(self.pairs)
-        self.samples["probes"] = np.concatenate([p_probe, p_sensor])
-        self.samples["wet"] = self.probes.last_wet
-        self.samples["forces"] = force
-        if k == 1:
-            warn_probes(self.scene, self.probes.last_wet)
-        self._check_samples(k, t + dt, p_cap)
+        if self.dr is None:   # the density source holds rho* = rho0 at r*: the sensors read the wall there
+            self._sample_walls(k, t + dt, p_probe, p_cap)
         density_cg = 0
         if self.dr is not None:   # source "projection": the density error is corrected in positions only
             dinfo = ppe.solve_density(self.pairs, num.density_relaxation)
@@ -344,6 +353,8 @@ class Simulation:
             dz = self.scene.damping
             integ.damp(dt, dz.x0, dz.x1, dz.sigma_max)
         mirror.sync("x", "v")
+        if self.dr is not None:   # the projection holds rho^n = rho0 at r^n: the sensors read the wall at r^{n+1}
+            self._sample_walls(k, t + dt, p_probe, p_cap)
         self._u_max = integ.max_speed()
         self.samples["gauges"] = self.gauges.sample()
         self._check_gauges(k, t + dt)
