@@ -107,6 +107,7 @@ def test_the_direct_neighbour_list_gives_the_verlet_list_run_bit_for_bit(dim, st
     sim_d, x_d, p_d = run(steps, shifting=0.0, neighbour_list="direct")
     assert sim_d.candidates is sim_d.pairs and sim_d.pairs.n_pairs == sim_v.pairs.n_pairs
     assert np.array_equal(x_v, x_d) and np.array_equal(p_v, p_d)
-    _, x_v, _ = run(1)
-    _, x_d, _ = run(1, neighbour_list="direct")
+    # (the bound was measured with the density source's step, 3.3 times shorter than the projection's)
+    _, x_v, _ = run(1, preset="density_source")
+    _, x_d, _ = run(1, preset="density_source", neighbour_list="direct")
     assert 0 < np.abs(x_v - x_d).max() < 1e-3 * sim_v.scene.dx

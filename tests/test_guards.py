@@ -252,7 +252,8 @@ def test_a_cut_off_body_is_named_in_3d_and_with_a_mirror_plane():
     plane of symmetry is one cut-off body, as the whole box would be."""
     sc = Scene(name="lid3", dim=3, dx=0.1, tank=Tank((0, 0, 0), (0.4, 0.3, 0.7)),
                fluid=(FluidBlock((0, 0, 0), (0.4, 0.3, 0.4)),), solids=(SolidBox((0, 0, 0.4), (0.4, 0.3, 0.7)),),
-               t_end=0.5, mirror=True, numerics=Numerics(isolated_water="anchor"))
+               t_end=0.5, mirror=True,
+               numerics=Numerics.from_preset("density_source", isolated_water="anchor"))
     sim = Simulation(sc)
     st = sim.step()
     assert st["anchored"] == 1 and st["cut_off"] > 0

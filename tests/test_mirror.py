@@ -19,7 +19,8 @@ DEPTH = 0.6
 def block_in_water(mirror: bool, **numerics) -> Scene:
     """Still water 0.6 m deep in a 1.0 x 1.0 m tank around a block 0.3 x 0.4 x 0.3 m on the bed across the
     centre line, a sensor on the block's top at the centre line and the block's force. mirror=True: the half
-    y >= 0.5, the centre line a plane of symmetry."""
+    y >= 0.5, the centre line a plane of symmetry. The density-source formulation: the projection does not
+    support a mirror plane yet."""
     c = 0.5 * WIDTH
     y0 = c if mirror else 0.0
     block = SolidBox(lo=(0.3, y0 if mirror else c - 0.2, 0.0), hi=(0.6, c + 0.2, 0.3))
@@ -31,7 +32,7 @@ def block_in_water(mirror: bool, **numerics) -> Scene:
                  fluid=tuple(FluidBlock(lo=lo, hi=hi) for lo, hi in water), solids=(block,),
                  sensors=(Sensor("top", (0.45, c, 0.3), normal="+z"),),
                  forces=(ForceGauge("block", lo=block.lo, hi=block.hi),), mirror=mirror, t_end=1.0,
-                 numerics=taisph.Numerics(**numerics))
+                 numerics=taisph.Numerics.from_preset("density_source", **numerics))
 
 
 def _key(x):

@@ -61,7 +61,7 @@ def test_plate_geometry_keeps_the_clearance_and_the_layout(dx):
 
 
 def test_half_width_keeps_the_sensors_at_y_ge_0_and_the_centre_line_patch_on_the_plate():
-    full, half = quiet(dim=3, dx=0.05), quiet(dim=3, dx=0.05, symmetry=True)
+    full, half = quiet(dim=3, dx=0.05), quiet(dim=3, dx=0.05, symmetry=True, preset="density_source")
     assert half.tank.size[1] == pytest.approx(0.5 * full.tank.size[1])
     kept = sorted(int(s.name[1:]) for s in half.sensors)
     assert kept == sorted(n for n in range(1, 26) if (n - 1) % 5 >= 2)

@@ -10,7 +10,9 @@ from util import assembled_matrix
 
 
 def jittered_sim(variant, **kw):
-    sc = scenes.hydrostatic(dim=2, dx=0.1, depth=0.8, length=0.8, variant=variant, cg_tol=1e-12, **kw)
+    # the density source's system (assembled_matrix rebuilds its right-hand side, Eq. 11)
+    sc = scenes.hydrostatic(dim=2, dx=0.1, depth=0.8, length=0.8, variant=variant, cg_tol=1e-12,
+                            preset=kw.pop("preset", "density_source"), **kw)
     sim = Simulation(sc)
     pt = sim.particles
     x = pt.x.to_numpy()

@@ -115,7 +115,9 @@ def test_force_on_a_block_whose_side_is_no_whole_number_of_dx_is_its_load(length
     water = [((0.0, 0.0), (0.32, d)), ((0.32 + length, 0.0), (1.0, d)), ((0.32, 0.2), (0.32 + length, d))]
     sc = Scene(name="block", dim=2, dx=dx, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 1.0)),
                fluid=tuple(FluidBlock(lo=lo, hi=hi) for lo, hi in water), solids=(block,),
-               forces=(taisph.ForceGauge("block", lo=block.lo, hi=block.hi),), t_end=0.3)
+               forces=(taisph.ForceGauge("block", lo=block.lo, hi=block.hi),), t_end=0.3,
+               numerics=taisph.Numerics.from_preset("density_source"))   # volumes m / rho_j (the projection
+    # reads m / rho0 at r^{n+1}: 1.0107 at 0.24 m after one step from the lattice, Simulation._sample_walls)
     sim = Simulation(sc)
     sim.step()                                      # builds the pair list
     pt = sim.particles

@@ -86,10 +86,12 @@ def _runaway(tmp_path, error, match, **numerics):
 def test_a_collapsing_time_step_stops_the_run_and_names_the_fastest_particle(tmp_path):
     """Numerics.dt_floor: a CFL step under that fraction of the other limits stops the run with
     TimeStepCollapseError naming the fastest fluid particle, and the run file is marked. The floor is raised to
-    0.9 here so that the dam break's own front (faster than about 1.3 m/s at dx = a/10) trips it; the default
-    0.01 would need about 115 m/s, and the same run with it goes on past that time."""
+    0.9 here so that the dam break's own front (faster than C sqrt(g h) / (0.9 F), 0.48 m/s at dx = a/10 with
+    the default preset) trips it; the default 0.01 would need about 43 m/s, and the same run with it goes on
+    past that time."""
     sim, e, run, speed = _runaway(tmp_path, TimeStepCollapseError, "time step collapsed", dt_floor=0.9)
-    assert speed.max() > 1.0
+    num = sim.scene.numerics   # C h / u < dt_floor F sqrt(h / g) once u > C sqrt(g h) / (dt_floor F)
+    assert speed.max() > num.courant * np.sqrt(9.81 * sim.h) / (num.dt_floor * num.force_factor)
     plain = Simulation(taisph.scenes.dam_break(dim=2, dx=0.146 / 10, t_end=0.3))
     plain.run(t_end=e.time + 0.02)
     assert plain.t > e.time

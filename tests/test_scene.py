@@ -125,7 +125,7 @@ def test_plate_scene_round_trips_through_json():
     import warnings
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        sc = scenes.plate_impact(dim=3, dx=0.1, symmetry=True)
+        sc = scenes.plate_impact(dim=3, dx=0.1, symmetry=True, preset="density_source")
     assert Scene.from_json(sc.to_json()) == sc
 
 

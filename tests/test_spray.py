@@ -188,7 +188,7 @@ def test_spray_is_taken_out_beside_a_mirror_plane(tmp_path):
     it) and the run goes on."""
     sc = Scene(name="half", dim=3, dx=0.1, tank=Tank((0, 0, 0), (0.4, 0.3, 0.6)),
                fluid=(FluidBlock((0, 0, 0), (0.4, 0.3, 0.4)),), t_end=0.08, mirror=True,
-               numerics=Numerics(spray_limit=0.05))
+               numerics=Numerics.from_preset("density_source", spray_limit=0.05))
     sim = Simulation(sc)
     fault_at(sim, 3, lambda s: _put(s, int(_surface_fluid(s)[0]), (0.2, 0.1, s.grid.hi[-1] + 0.05)))
     with warnings.catch_warnings():

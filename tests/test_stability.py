@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from taisph import presets
 from taisph import stability as S
 from taisph.kinds import Kind
 from util import lattice
@@ -228,8 +229,11 @@ def test_the_full_step_predictor_damps_a_standing_wave_and_the_half_step_predict
     makes the restoring force act on a position a step ahead, which damps an oscillation by about
     (pi/2) omega dt per period: 5.4 % here, measured 6.6 %; at r^n + dt u*/2 with the density source carried
     on to the full step ("half") the measured decay is -0.2 % (docs/stability.md item 17)."""
-    full = S.standing_wave(dx=0.08, artificial_viscosity=0.0)
-    half = S.standing_wave(dx=0.08, artificial_viscosity=0.0, predictor="half")
+    # the density_source preset's step, whose figures these are (the projection's: full +0.116 a period
+    # against the model's 0.128, half +0.021; docs/stability.md)
+    ds = dict(presets.PRESETS["density_source"].settings, artificial_viscosity=0.0)
+    full = S.standing_wave(dx=0.08, **ds)
+    half = S.standing_wave(dx=0.08, **dict(ds, predictor="half"))
     model = math.pi / 2 * (2 * math.pi / full["T"]) * full["dt"]
     assert 0.8 * model < full["decay_per_period"] < 1.5 * model
     assert abs(half["decay_per_period"]) < 0.01

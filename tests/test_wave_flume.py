@@ -87,14 +87,21 @@ def test_flume_warns_when_given_numerics_turn_the_stabiliser_off():
 
 
 # -- runs ------------------------------------------------------------------------------------------------------
-def test_coarse_flume_period_wavelength_and_height(tmp_path):
-    """2D, dx = 0.04 m (H/dx = 3.1), damping zone one wavelength long; to t = 10.8 s: two whole periods at L1
-    after the ramped wave front has passed, one at the farthest gauge. The wave reflected at the far end is back
-    at full height only from 13.9 s, so reflection is a slow test."""
-    s = run_flume(tmp_path, dx=0.04, t_end=10.8)
+@pytest.mark.parametrize("preset", [
+    "density_source",
+    pytest.param("projection", marks=pytest.mark.xfail(
+        strict=True, reason="the projection's wave decays by 1.69 % of H a metre along the flume (1 % asked; the "
+        "density source 0.23-0.51 %), the standing wave by 2 % a period with the half step; open in issue 25"))])
+def test_coarse_flume_period_wavelength_and_height(tmp_path, preset):
+    """2D, dx = 0.04 m (H/dx = 3.1), damping zone one wavelength long; to t = 14 s: two whole periods at the
+    farthest gauge after the ramped wave front has passed. To 10.8 s (one period there) the decay along the
+    flume read -0.28 %/m with one thread and -1.24 with two (AMD EPYC, density source): one wave's figure,
+    set by round-off; to 14 s 0.23 and 0.51 %/m. The wave reflected at the far end is back at full height only
+    from 13.9 s, so reflection is a slow test."""
+    s = run_flume(tmp_path, dx=0.04, t_end=14.0, preset=preset)
     print({k: s[k] for k in ("H1_L1", "H_L1_error", "L_error", "period_error", "decay_percent_per_m")})
     assert abs(s["period_error"]) < 0.01                # the paddle's period, to the zero-crossing accuracy
-    assert abs(s["L_error"]) < 0.03                     # +1.5 % measured to 14 s; the 2 % bound: slow tests
+    assert abs(s["L_error"]) < 0.03                     # +1.8 % measured to 14 s; the 2 % bound: slow tests
     assert math.isnan(s["reflection"])                  # too short to measure it, and it says so
     assert abs(s["H1_L1"] / s["H_target"] - 1) < 0.05   # the issue's bound (-3.9 % measured to 14 s)
     assert abs(s["H_L1_error"]) < 0.05
@@ -140,7 +147,7 @@ def test_damping_zone_reflects_under_10_percent(tmp_path):
 def test_slope_reflects_under_10_percent(tmp_path):
     """dx = 0.04 m to 70 s (about 20 minutes): the wave needs 35 s to reach the slope's shoreline and come back
     at full height; the reflection is then measured over the 25 periods to 70 s. The waves break on the
-    shoreline, and its particle contact rule (scenes.SLOPE_NUMERICS) carries the run through (without it the
+    shoreline, and its particle contact rule (the preset's "slope" setting) carries the run through (without it the
     solve broke down at 11.4 s; docs/stability.md item 18). Measured 5.4 % (two threads) and 6.7 % (one); over
     five-period windows it scatters 2.9-14.5 %, and over the 8 periods to 46 s it read 5.6 and 10.2 %, so the
     long window is what makes it a measurement."""
