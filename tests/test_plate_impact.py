@@ -173,6 +173,31 @@ def test_a_dry_plate_over_still_water_reads_zero_only_with_contact_walls(wall_we
         assert read["s13"] < -100.0
 
 
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="a plate touching still water reads -rho g dx/2 (-232 Pa at dx = 0.05 m, -123 at "
+                   "0.025): the water's top row is at p under rho g dx/2 and the plate's wall pressure is "
+                   "extrapolated hydrostatically upward from it, so Eq. 22's sum reads suction at the face; the "
+                   "plate's sensors carry this bias at every wave (docs/stability.md, the plate's sensors)")
+def test_a_lid_resting_on_still_water_reads_no_load():
+    """A plate (SolidBox) 0.4 m long laid on 0.4 m of still water (its first layer dx above the top row, the
+    resting distance), contact walls as in plate_impact: at rest the load on its underside is zero, so its
+    sensor should read within 10 % of rho g dx/2 of zero."""
+    import taisph
+    from taisph import FluidBlock, Numerics, Scene, Sensor, SolidBox, Tank
+    dx, d = 0.05, 0.4
+    sc = Scene(name="lid", dim=2, dx=dx, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 0.8)),
+               fluid=(FluidBlock(lo=(0.0, 0.0), hi=(1.0, d)),), solids=(SolidBox(lo=(0.3, d), hi=(0.7, d + 2 * dx)),),
+               sensors=(Sensor("lid", (0.5, d), normal="-z"),), t_end=1.0,
+               numerics=Numerics.from_preset("density_source", wall_wet="contact", artificial_viscosity=0.01))
+    sim = taisph.Simulation(sc)
+    read = []
+    while sim.t < 1.0:
+        sim.step()
+        if sim.t > 0.5:
+            read.append(sim.samples["probes"][0])
+    assert abs(np.mean(read)) < 0.1 * 1000 * 9.81 * dx / 2
+
+
 @pytest.mark.parametrize("argv, message", [(["--threads", "0"], "positive number of CPU threads"),
                                            (["--preconditioner", "ilu"], "invalid choice"),
                                            (["--quick", "--paper"], "exclude each other")])
