@@ -23,8 +23,8 @@ is 0.47 spacings, so first contact comes early and peaks are smeared. dx must di
 --preset names the formulation (taisph.presets; default the plate scene's, "density_source": the projection's
 plate loads are not yet understood, docs/stability.md). --symmetry models half the width with a plane of mirror
 ghosts at the centre line (sensors at y < 0 are then read from their mirror twins); the projection does not
-support it yet; it is exact until the first impact but not the default, because with the wall contact rule on its impacts differ from the whole width's
-beyond run-to-run scatter (README, plate impact).
+support it yet; it is exact until the first impact but not the default, because with the wall contact rule on
+its impacts differ from the whole width's beyond run-to-run scatter (README, plate impact).
 """
 import argparse
 import json
@@ -38,7 +38,7 @@ import numpy as np
 import taisph
 from taisph import backend, scenes
 from taisph.errors import SimulationError
-from taisph.impact import plate_summary, sensor_layout
+from taisph.impact import PEAK_STEPS, plate_summary, sensor_layout
 from taisph.presets import PRESETS
 from taisph.vtk import export_run
 
@@ -286,9 +286,9 @@ def write_summary(out, a, scene, costs, summaries, warnings_, render_info, files
         lines += [f"- **{label}**: {waves} analysed from {s['t_start']:.1f} s; plate mean of the sensors' "
                   f"significant peaks {fmt(s['plate_significant'])} ± {fmt(s['plate_significant_error'])} Pa "
                   f"(filtered over {1e3 * s['peak_duration']:.0f} ms: {fmt(s['plate_significant_filtered'])} ± "
-                  f"{fmt(s['plate_significant_filtered_error'])} Pa, the peak that converges in dt; "
+                  f"{fmt(s['plate_significant_filtered_error'])} Pa, the peak over a fixed duration; "
                   f"{'resolved' if s['peak_resolved'] else 'NOT resolved'}: the largest step "
-                  f"{fmt(1e3 * s['dt_largest'], '.3g')} ms against {1e3 * s['peak_duration'] / 6:.3g} ms), "
+                  f"{fmt(1e3 * s['dt_largest'], '.3g')} ms against {1e3 * s['peak_duration'] / PEAK_STEPS:.3g} ms), "
                   f"sensors' impulse (median) {fmt(s['sensor_impulse'], '.3g')} ± "
                   f"{fmt(s['sensor_impulse_error'], '.2g')} Pa s; sensor peaks every "
                   f"{fmt(s['sensor_period'], '.3f')} s (median; T = {s['T']}), uplift every "

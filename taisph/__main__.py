@@ -34,7 +34,8 @@ def _run(args):
         t_end, out = scene.t_end, args.out
         sim = Simulation(scene)
         print(f"[taisph] {scene.name}: {sim.n:,} particles ({sim.data.n_fluid:,} fluid), dx = {scene.dx:g} m, "
-              f"{scene.numerics.variant}, preset {scene.numerics.preset}, to t = {scene.t_end:g} s -> {out}", file=sys.stderr)
+              f"{scene.numerics.variant}, preset {scene.numerics.preset}, to t = {scene.t_end:g} s -> {out}",
+              file=sys.stderr)
     every = args.snapshot_every
     if every is None and args.resume is None:
         every = scene.t_end / 20
@@ -98,7 +99,8 @@ def main(argv=None) -> int:
     r.add_argument("--t-end", type=float, default=None, help="simulated time (s)")
     r.add_argument("--variant", choices=("standard", "corrected"), default="corrected")
     r.add_argument("--preset", choices=list(PRESETS), default=None,
-                   help=f"the named formulation (default {DEFAULT_PRESET}; `python -m taisph presets` lists them)")
+                   help="the named formulation (default: the scene's, presets.SCENE_PRESETS, else "
+                        f"{DEFAULT_PRESET}; `python -m taisph presets` lists them)")
     r.add_argument("--arch", choices=("auto", "cpu", "cuda"), default="auto")
     r.add_argument("--precision", choices=("auto", "f64", "f32"), default="auto")
     r.add_argument("--out", default=None, help="run file to write (HDF5)")

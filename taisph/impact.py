@@ -154,8 +154,9 @@ def filtered(t, p, duration: float) -> np.ndarray:
     series' ends are held at their first and last values). An impact's single-step peak carries a pressure
     impulse that a shorter step makes taller and briefer (Cooker & Peregrine 1995: in incompressible flow a
     flat impact has a finite pressure impulse and no finite peak), so its peak grows as dt falls; the peak of
-    the mean over a fixed duration converges once the step is a small fraction of it (docs/stability.md, the
-    plate strip against dt), and is what a structure whose response time is `duration` feels."""
+    the mean over a fixed duration keeps the impulse and not the step, and is what a structure whose response
+    time is `duration` feels (how far it converges in dt, by formulation: docs/stability.md, the plate strip
+    against dt)."""
     t, p = np.asarray(t, float), np.asarray(p, float)
     if t.shape != p.shape or t.ndim != 1:
         raise ValueError(f"t and p must be 1D series of one length, got {t.shape} and {p.shape}")
@@ -295,9 +296,9 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
     `uplift_impulse_error`. On a half-width run the plate-wide figures are over the modelled sensors, the
     centre line's counted once. The same peaks of each sensor's series filtered over `peak_duration` (s,
     `filtered`): `significant_filtered` per sensor and `plate_significant_filtered` (with its error), the peak
-    that converges as dt falls; `peak_resolved` says whether the run's largest step after t_start was under
-    peak_duration / PEAK_STEPS (6: at the plate strip's last dt halving, 6 -> 3 ms, a 40 ms peak moved by 7 %;
-    docs/stability.md), and `dt_largest` gives that step."""
+    that keeps the impulse and not the step; `peak_resolved` says whether the run's largest step after t_start
+    was under peak_duration / PEAK_STEPS (6: with the projection, at the plate strip's last dt halving, 6 -> 3
+    ms, a 40 ms peak moved by 7 %; docs/stability.md), and `dt_largest` gives that step."""
     from .scenes import mirror_sensor
     from .waves import LinearWave
 

@@ -80,13 +80,9 @@ PRESETS = {
 }
 
 
-# Each named scene's default preset where it is not DEFAULT_PRESET: the one that measured best for it
-# (docs/stability.md, the projection made the default). The wave flume: the projection's wave decays by
-# 1.16 % of H a metre (1 % asked) and its wavelength is 2.3 % long (2 %), against the density source's within
-# both. The plate: at dx = 0.08 m (3D, 12 s) the projection's corrected sensors read 137-259 Pa, under the
-# quasi-static scale rho g (eta_c - s) of about 300 Pa, and register one wave in two or three (every 3.37 s
-# against T = 1.4 s), the uplift never over its threshold, where the density source read 676 +- 40 Pa with
-# the uplift 186 N every wave; the mechanism is not yet found.
+# Each named scene's default preset where it is not DEFAULT_PRESET: the one that measured best for it. With
+# the projection the flume's waves decay along it beyond the bound, and the plate's sensors read under the
+# quasi-static load and miss waves (the figures: docs/stability.md, the projection made the default).
 SCENE_PRESETS = {"wave_flume": "density_source", "plate_impact": "density_source"}
 
 

@@ -340,6 +340,6 @@ def probe_warnings(scene, wet) -> list[str]:
     return out
 
 
-def warn_probes(scene, wet):
+def warn_probes(scene, wet, stacklevel: int = 3):
     for text in probe_warnings(scene, wet):
-        warnings.warn(text, UserWarning, stacklevel=3)
+        warnings.warn(text, UserWarning, stacklevel=stacklevel)

@@ -330,7 +330,7 @@ def _as_run(numerics: dict) -> dict:
         numerics["plate_contact"] = numerics.get("wall_contact", Numerics.wall_contact)
     numerics.setdefault("plate_top_contact", numerics["plate_contact"])
     numerics.setdefault("speed_limit", 0.0)
-    numerics.setdefault("preset", CUSTOM_PRESET)   # files written before presets (2026-12-24)
+    numerics.setdefault("preset", CUSTOM_PRESET)   # files written before presets existed
     return numerics
 
 
@@ -438,10 +438,11 @@ class Numerics:
 
     def __post_init__(self):
         if self.preset != CUSTOM_PRESET:
+            # the field defaults are the default preset's (tests/test_presets.py holds them so): a label whose
+            # preset differs from them while every such field still holds its default was not applied
             named = _preset(self.preset)   # refuses an unknown name
-            default = _preset(DEFAULT_PRESET).settings
-            differ = [k for k, v in named.settings.items() if default.get(k, _field_default(k)) != v]
-            if differ and all(getattr(self, k) == default.get(k, _field_default(k)) for k in differ):
+            differ = [k for k, v in named.settings.items() if _field_default(k) != v]
+            if differ and all(getattr(self, k) == _field_default(k) for k in differ):
                 raise ValueError(f"Numerics(preset={self.preset!r}) labels the numerics but does not set them: "
                                  f"use Numerics.from_preset({self.preset!r}, ...) (or a scene's preset=...), which "
                                  f"sets {', '.join(differ)}")
@@ -569,8 +570,8 @@ class Scene:
             raise ValueError("mirror=True makes the tank's y = lo face a plane of symmetry: a 3D scene needs it; "
                              "a 2D scene is already a slice")
         if self.mirror and self.numerics.source == "projection":
-            raise ValueError("Numerics.source='projection' (the default preset's) does not support a mirror plane yet "
-                             "(mirror=True, e.g. plate_impact(symmetry=True)): use preset='density_source' "
+            raise ValueError("Numerics.source='projection' (the preset 'projection') does not support a mirror "
+                             "plane yet (mirror=True, e.g. plate_impact(symmetry=True)): use preset='density_source' "
                              "(source='density'), or model the whole width")
         parts = [("tank", self.tank)] + [(f"fluid[{i}]", b) for i, b in enumerate(self.fluid)] \
             + [(f"solids[{i}]", b) for i, b in enumerate(self.solids)]

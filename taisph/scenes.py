@@ -27,11 +27,16 @@ def _numerics(numerics, variant, overrides, preset, kinds=(), scene=""):
             raise ValueError(f"give numerics= or preset= (got both, preset={preset!r}): a preset is a whole set of "
                              f"numerics; change single fields by keyword (e.g. courant=0.2)")
         return replace(numerics, variant=variant, **overrides)
-    named = _preset(scene_default(scene) if preset is None else preset)
-    extra = {}
+    name = scene_default(scene) if preset is None else preset
+    return Numerics.from_preset(name, **{**_kind_settings(name, kinds), **overrides, "variant": variant})
+
+
+def _kind_settings(preset: str, kinds) -> dict:
+    """The settings the preset adds for these scene kinds (Preset.scene_settings), later kinds winning."""
+    settings = {}
     for kind in kinds:
-        extra.update(named.scene_settings.get(kind, {}))
-    return Numerics.from_preset(named.name, **{**extra, **overrides, "variant": variant})
+        settings.update(_preset(preset).scene_settings.get(kind, {}))
+    return settings
 
 
 def hydrostatic(dim: int = 2, dx: float = 0.04, depth: float = 0.8, length: float = 0.8, width: float = 0.4,
@@ -49,9 +54,9 @@ def hydrostatic(dim: int = 2, dx: float = 0.04, depth: float = 0.8, length: floa
     gives one field by field instead; keywords change single fields of either.
 
     The artificial viscosity defaults to 0.01 (Scene.nu_artificial, the preset's "hydrostatic" setting), as in
-    the wave scenes: without it a surface
-    mode grows at about 0.7/s from 8 s and the 2D tank at dx = 0.02 m blows up at 16.8 s; with it the kinetic
-    energy decays to 1e-14 M g d by 30 s (docs/stability.md, the stability suite).
+    the wave scenes: without it a surface mode grows at about 0.7/s from 8 s and the 2D tank at dx = 0.02 m
+    blows up at 16.8 s; with it the kinetic energy decays to 1e-14 M g d by 30 s (docs/stability.md, the
+    stability suite).
     """
     _finite(dx=dx, depth=depth, length=length, width=width, freeboard=freeboard, t_end=t_end)
     numerics = _numerics(numerics, variant, numerics_overrides, preset, ("hydrostatic",), "hydrostatic")
@@ -75,8 +80,7 @@ def hydrostatic(dim: int = 2, dx: float = 0.04, depth: float = 0.8, length: floa
 
 def dam_break(dim: int = 2, a: float = 0.146, dx: float | None = None, width: float | None = None,
               t_end: float | None = None, variant: str = "corrected", preset: str | None = None,
-                 numerics: Numerics | None = None,
-              material: Fluid | None = None, **numerics_overrides) -> Scene:
+              numerics: Numerics | None = None, material: Fluid | None = None, **numerics_overrides) -> Scene:
     """A water column a x 2a (m) released at t = 0 on a dry bed against the left wall of a tank 4a long and 3a
     high (Koshizuka & Oka 1996, a = 0.146 m; Martin & Moyce 1952 with n^2 = 2). In 3D the column spans the
     tank's `width` (default a). dx defaults to a/20; t_end to T = t sqrt(2g/a) = 3.5, after the front reaches
@@ -186,7 +190,7 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
     it is 0). 3D: `width` (m) wide, gauges on the centre line.
 
     Numerics: the preset's (None: this scene's default, "density_source", presets.SCENE_PRESETS: the
-    projection's waves decay 1.16 % a metre and run 2.3 % long) with its "wave_flume" settings: the pressure
+    projection's waves decay too fast along the flume, docs/stability.md) with its "wave_flume" settings: the pressure
     is solved half a step ahead (predictor="half"): the paper's full-step predictor damps a wave by
     (pi/2) omega dt per period, 6 % of its height over one wavelength at dx = 0.04 m (docs/stability.md,
     wave height); and an artificial viscosity of 0.02 (Scene.nu_artificial):
@@ -314,7 +318,7 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
     position. 2D: the plate is a strip across the flume, the sensors those on its centre line.
 
     Numerics: the preset's (None: this scene's default, "density_source", presets.SCENE_PRESETS: the
-    projection's plate loads are 2-4 times lower and not yet understood) with its "wave_flume" and "plate"
+    projection's plate loads are not yet understood, docs/stability.md) with its "wave_flume" and "plate"
     settings (the pressure solved half a step ahead, artificial viscosity 0.02, wall_wet="contact"), and in 2D its
     "plate_strip" ones (plate_contact=0.2: the contact rule at the strip's underside; every plate has it at its
     top and sides). The paper's full-step predictor (predictor="full", artificial_viscosity=0.01) brings the
@@ -353,10 +357,8 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
         raise ValueError(f"the plate {plate_length!r} x {plate_width!r} m must have positive sides")
     if numerics is None:
         preset = scene_default("plate_impact") if preset is None else preset
-        named = _preset(preset)
-        for kind in ("plate",) + (("plate_strip",) if dim == 2 else ()):
-            for name, value in named.scene_settings.get(kind, {}).items():
-                numerics_overrides.setdefault(name, value)
+        kinds = ("plate",) + (("plate_strip",) if dim == 2 else ())
+        numerics_overrides = {**_kind_settings(preset, kinds), **numerics_overrides}
     from .waves import LinearWave, PistonMotion
     g = (material or Fluid()).g
     near = 0.5 * PistonMotion(LinearWave(H=H, T=T, d=depth, g=g), ramp_periods=ramp_periods).stroke + 2 * dx

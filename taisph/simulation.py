@@ -171,9 +171,12 @@ class Simulation:
         self.integ = Integrator(pt, self.gravity, num.position_update)
         # source "projection": the density correction's displacement (PressureSolver.density_rhs)
         self.dr = ti.Vector.field(dim, float, shape=pt.capacity) if num.source == "projection" else None
+        # sensors and forces are read where the formulation holds the density at rho0 (_sample_walls): at r*
+        # with the summation density (density source), at r^{n+1} with m / rho0 (projection)
+        self.walls_after_corrector = self.dr is not None
         self.probes = ProbeSampler(pt, self.grid, scene.probes, h=self.h, gravity=self.gravity, mass=data.mass)
         self.forces = ForceSampler(pt, scene, data, h=self.h, mass=data.mass, rho0=scene.material.rho0,
-                                   reference_volume=num.source == "projection")
+                                   reference_volume=self.walls_after_corrector)
         self.gauges = LineSampler(pt, scene)
         self.corrected = num.variant == "corrected"
         self.motion = None
@@ -229,7 +232,7 @@ class Simulation:
         self.samples["wet"] = self.probes.last_wet
         self.samples["forces"] = force
         if k == 1:
-            warn_probes(self.scene, self.probes.last_wet)
+            warn_probes(self.scene, self.probes.last_wet, stacklevel=4)   # naming the caller of step()
         self._check_samples(k, t, p_cap)
 
     def step(self, dt: float | None = None) -> dict:
@@ -325,7 +328,7 @@ class Simulation:
                                      pressure=f"{p_big:.3g} Pa", **self._where(worst))
         mirror.sync("p")
         p_probe = self.probes.sample()
-        if self.dr is None:   # the density source holds rho* = rho0 at r*: the sensors read the wall there
+        if not self.walls_after_corrector:
             self._sample_walls(k, t + dt, p_probe, p_cap)
         density_cg = 0
         if self.dr is not None:   # source "projection": the density error is corrected in positions only
@@ -353,7 +356,7 @@ class Simulation:
             dz = self.scene.damping
             integ.damp(dt, dz.x0, dz.x1, dz.sigma_max)
         mirror.sync("x", "v")
-        if self.dr is not None:   # the projection holds rho^n = rho0 at r^n: the sensors read the wall at r^{n+1}
+        if self.walls_after_corrector:
             self._sample_walls(k, t + dt, p_probe, p_cap)
         self._u_max = integ.max_speed()
         self.samples["gauges"] = self.gauges.sample()
