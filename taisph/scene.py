@@ -569,10 +569,6 @@ class Scene:
         if self.mirror and self.dim != 3:
             raise ValueError("mirror=True makes the tank's y = lo face a plane of symmetry: a 3D scene needs it; "
                              "a 2D scene is already a slice")
-        if self.mirror and self.numerics.source == "projection":
-            raise ValueError("Numerics.source='projection' (the preset 'projection') does not support a mirror "
-                             "plane yet (mirror=True, e.g. plate_impact(symmetry=True)): use preset='density_source' "
-                             "(source='density'), or model the whole width")
         parts = [("tank", self.tank)] + [(f"fluid[{i}]", b) for i, b in enumerate(self.fluid)] \
             + [(f"solids[{i}]", b) for i, b in enumerate(self.solids)]
         for label, box in parts:

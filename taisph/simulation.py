@@ -335,9 +335,11 @@ class Simulation:
             dinfo = ppe.solve_density(self.pairs, num.density_relaxation)
             self._require_converged(dinfo, "the density correction's solve", k, t + dt)
             density_cg = dinfo.iterations
-            ops.pressure_acceleration(self.pairs)   # -grad(psi)/rho0: the displacement itself (no mirror here)
+            mirror.sync("p")   # the ghosts take their sources' psi, as they took p
+            ops.pressure_acceleration(self.pairs)   # -grad(psi)/rho0: the displacement itself
             integ.keep_acc(self.dr)
             ppe.restore_pressure()
+            mirror.sync("p")
         ops.pressure_acceleration(self.pairs)
         held = 0
         if num.wall_contact > 0 or num.plate_contact > 0 or num.plate_top_contact > 0:

@@ -16,11 +16,10 @@ WIDTH = 1.0          # the whole tank; the plane is y = 0.5
 DEPTH = 0.6
 
 
-def block_in_water(mirror: bool, **numerics) -> Scene:
+def block_in_water(mirror: bool, preset: str = "density_source", **numerics) -> Scene:
     """Still water 0.6 m deep in a 1.0 x 1.0 m tank around a block 0.3 x 0.4 x 0.3 m on the bed across the
     centre line, a sensor on the block's top at the centre line and the block's force. mirror=True: the half
-    y >= 0.5, the centre line a plane of symmetry. The density-source formulation: the projection does not
-    support a mirror plane yet."""
+    y >= 0.5, the centre line a plane of symmetry."""
     c = 0.5 * WIDTH
     y0 = c if mirror else 0.0
     block = SolidBox(lo=(0.3, y0 if mirror else c - 0.2, 0.0), hi=(0.6, c + 0.2, 0.3))
@@ -32,7 +31,7 @@ def block_in_water(mirror: bool, **numerics) -> Scene:
                  fluid=tuple(FluidBlock(lo=lo, hi=hi) for lo, hi in water), solids=(block,),
                  sensors=(Sensor("top", (0.45, c, 0.3), normal="+z"),),
                  forces=(ForceGauge("block", lo=block.lo, hi=block.hi),), mirror=mirror, t_end=1.0,
-                 numerics=taisph.Numerics.from_preset("density_source", **numerics))
+                 numerics=taisph.Numerics.from_preset(preset, **numerics))
 
 
 def _key(x):
@@ -54,17 +53,19 @@ def test_the_half_is_the_whole_scene_cut_at_the_plane():
     assert half.x[:, 1].min() > 0.5 * WIDTH
 
 
-@pytest.fixture(scope="module", params=["jacobi", "multilevel"])
+@pytest.fixture(scope="module", params=[("density_source", "jacobi"), ("density_source", "multilevel"),
+                                        ("projection", "jacobi")], ids=lambda p: "-".join(p))
 def pair_of_runs(request):
     """Six steps of each, with the default wall contact rule on: it is order-free (docs/stability.md item 21),
     so where two faces meet (the block's foot on the bed) the half's ghosts and the whole's twins, listed in
     other orders, are held alike. The rule as it was before, face by face in the neighbour list's order, put
     the half 23 Pa off the whole here. Both preconditioners: the multilevel one counts a ghost's coupling in
-    its source's block."""
+    its source's block. The projection: its density correction's solve and displacement see the ghosts too."""
     steps = 6
     out = {}
     for mirror in (False, True):
-        sim = Simulation(block_in_water(mirror, cg_preconditioner=request.param))
+        preset, preconditioner = request.param
+        sim = Simulation(block_in_water(mirror, preset, cg_preconditioner=preconditioner))
         x0 = sim.data.x.copy()
         for _ in range(steps):
             sim.step()
@@ -98,7 +99,7 @@ def test_the_half_reads_the_whole_scenes_sensor_and_half_its_force(pair_of_runs,
     assert abs(hf[1]) > 0 and abs(wf[1]) < 1e-6 * abs(wf[2])   # the half feels the water beside it; the whole's cancels
 
 
-@pytest.mark.parametrize("pair_of_runs", ["multilevel"], indirect=True)
+@pytest.mark.parametrize("pair_of_runs", [("density_source", "multilevel")], indirect=True, ids=["multilevel"])
 def test_the_multilevel_coarse_diagonals_of_a_mirrored_half_count_the_ghosts_couplings(pair_of_runs, tol):
     """Every block's coarse diagonal is e_B^T A e_B of the half's matrix as CG applies it (a ghost's pressure is
     its source's unknown, so a pair with a ghost couples to the source's block). Built from the ghost's own

@@ -74,11 +74,9 @@ def test_the_half_step_predictor_takes_the_density_or_projection_source_not_the_
         assert scenes.hydrostatic(predictor="half", source=source).numerics.predictor == "half"
 
 
-def test_the_projection_source_refuses_a_mirror_plane_when_the_scene_is_built():
-    with pytest.raises(ValueError, match="mirror plane.*preset='density_source'"):
-        scenes.plate_impact(dim=3, dx=0.1, symmetry=True, preset="projection")
-    sc = scenes.plate_impact(dim=3, dx=0.1, symmetry=True, preset="density_source")
-    assert sc.mirror and sc.numerics.source == "density"
+def test_the_projection_source_takes_a_mirror_plane():
+    sc = scenes.plate_impact(dim=3, dx=0.1, symmetry=True, preset="projection")
+    assert sc.mirror and sc.numerics.source == "projection"
 
 
 def test_still_water_stays_still_at_the_velocity_cfl_with_the_projection_source():
