@@ -20,10 +20,9 @@ default) is one run file under --out. Written beside them:
 
 The defaults are coarse so that a CPU finishes: at dx = 8 cm the wave is H/dx = 1.6 and the 3.75 cm air gap
 is 0.47 spacings, so first contact comes early and peaks are smeared. dx must divide the 0.8 m depth.
---preset names the formulation (taisph.presets; default the plate scene's, "density_source": the projection's
-plate loads are not yet understood, docs/stability.md). --symmetry models half the width with a plane of mirror
-ghosts at the centre line (sensors at y < 0 are then read from their mirror twins); the projection does not
-support it yet; it is exact until the first impact but not the default, because with the wall contact rule on
+--preset names the formulation (taisph.presets; default the plate scene's, "projection"). --symmetry models
+half the width with a plane of mirror ghosts at the centre line (sensors at y < 0 are then read from their
+mirror twins); it is exact until the first impact but not the default, because with the wall contact rule on
 its impacts differ from the whole width's beyond run-to-run scatter (README, plate impact).
 """
 import argparse
@@ -57,7 +56,7 @@ def parse(argv=None):
     ap.add_argument("--width", type=float, default=None, help="flume width (m), an even number of dx; default the "
                     "nearest such to 1.5 m (1.44 m at dx = 0.08 m; --quick: 1.0)")
     ap.add_argument("--preset", default=None, choices=list(PRESETS),
-                    help="the named formulation (taisph.presets; default the scene's, density_source)")
+                    help="the named formulation (taisph.presets; default the scene's, projection)")
     ap.add_argument("--quick", action="store_true", help="dx = 0.1 m, 1.0 m wide, half width, the plate 1.2 m from "
                     "the paddle (not 3.0), one ramp period, to 5.2 s: every output from "
                     "one analysed impact, fast (one wave: no standard errors, not the paper's geometry)")

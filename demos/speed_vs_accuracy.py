@@ -6,9 +6,9 @@ wall time, log-log, the Pareto front marked), DIR/cg_iterations.png and DIR/summ
     python demos/speed_vs_accuracy.py [--out runs/sweep] [--quick] [--cases ...] [--variants ...] [--threads N]
     python demos/speed_vs_accuracy.py --chart-only --out DIR   # redraw from DIR/sweep.csv
 
-The full sweep (3 cases x 4 resolutions x the 12 variants, less the one that is each scene's default: 132
-runs) took about 1.5 hours here at one thread a run; `--quick` (the still-water tank and the dam break at coarse
-resolutions, default and f32) about a minute.
+The full sweep (3 cases x 4 resolutions x the 14 variants, less the two that are each scene's defaults: 144
+runs; the 132 before the two surface-value variants took about 1.5 hours here at one thread a run); `--quick` (the
+still-water tank and the dam break at coarse resolutions, default and f32) about a minute.
 """
 import argparse
 import datetime

@@ -143,13 +143,19 @@ class Operators:
         "difference": -(1/rho_i) sum_j V_j (p_j - p_i) gradW~_ij, exact for a linear pressure with the corrected
         gradient, but at the free surface the truncated rho_i ~ 0.76 rho0 gives 1.3 g and the surface clumps.
         "hybrid": the difference form at PPE unknowns, -sum_j m (p_j - p_i)/rho_j^2 gradW~ at free-surface
-        particles (there p_i = 0 and this is Eq. 18 itself)."""
+        particles (there p_i = 0 and this is Eq. 18 itself).
+        A free-surface particle takes no pressure from a dry (Dirichlet) wall neighbour: both are p = 0 with the
+        surface at p = 0, and with surface_pressure="half_spacing" the wall across an air gap (a dry plate above
+        the water) would otherwise pull the surface towards it by its own rho0 g dx/2."""
         for i in range(self.pt.rows[None]):
             a = ti.Vector.zero(float, self.dim)
             if self.pt.kind[i] == Kind.FLUID:
                 xi, pi, rhoi = self.pt.x[i], self.pt.p[i], self.pt.rho[i]
+                surface = self.pt.unknown[i] == 0
                 for k in range(pairs.start[i], pairs.start[i + 1]):
                     j = pairs.j[k]
+                    if surface and self.pt.kind[j] != Kind.FLUID and self.pt.unknown[j] == 0:
+                        continue   # a dry wall across the air: no pressure passes (see the docstring)
                     g = self.grad_w_tilde(i, xi - self.pt.x[j])
                     if ti.static(self.constant_density):
                         # -(1/rho0) sum_j V_j (p_j - p_i) L_i grad W_ij, V_j = m / rho_j as in L_i (exact for a

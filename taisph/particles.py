@@ -44,7 +44,7 @@ class Particles:
         self.x_rest = vec()     # m, rest position (moving walls follow x_rest + S(t) e_x)
         self.kind = scal(ti.i32)   # Kind
         self.pid = scal(ti.i32)    # original particle index, stable across reorders
-        self.unknown = scal(ti.i32)  # 1: pressure unknown of the PPE, 0: Dirichlet p = 0 (free surface)
+        self.unknown = scal(ti.i32)  # 1: pressure unknown of the PPE, 0: Dirichlet (free surface, dry wall)
         self.L = ti.Matrix.field(dim, dim, float, shape=capacity)  # correction matrix of Eq. (17)
         self.n = ti.field(ti.i32, shape=())      # particles in the fields: the scene's own, then mirror ghosts
         self.rows = ti.field(ti.i32, shape=())   # the scene's own particles (n without ghosts)

@@ -45,16 +45,24 @@ _STABILISED_SCENES = {
 # Eq. 11's source with the free surface by Eq. 20 alone and the step its force limit needs (docs/stability.md)
 _EQ11 = dict(source="density", free_surface="density", free_surface_sure_ratio=0.9, courant=0.2, force_factor=0.075)
 
+# The projection's plate holds the free surface at the hydrostatic pressure half a spacing below it: with p = 0
+# at the surface particles' centres the field's zero sits dx/2 below the surface and a plate meeting the water reads
+# rho0 g dx/2 of suction, of the order of the quasi-static load (docs/stability.md, the free surface half a
+# spacing down). Not every scene's yet: with g alone in the surface value the dam break's wall means at H/dx =
+# 40 fell by 5-10 % and the projection flume's wave at L1 by 3 % (the same section).
+_PROJECTION_SCENES = {**_STABILISED_SCENES, "plate": dict(_STABILISED_SCENES["plate"], surface_pressure="half_spacing")}
+
 PRESETS = {
     "projection": Preset(
         name="projection",
         summary="divergence-free projection with the density error corrected in positions, free surface by "
-                "Eq. 20 confirmed by open space, dt at the velocity CFL (C = 0.25, force limit 0.25 sqrt(h/g))",
+                "Eq. 20 confirmed by open space (in the plate scene held at the hydrostatic pressure half a "
+                "spacing below the surface), dt at the velocity CFL (C = 0.25, force limit 0.25 sqrt(h/g))",
         cites="Cummins & Rudman 1999 (J. Comput. Phys. 152); Hu & Adams 2007 (J. Comput. Phys. 227); "
               "Marrone et al. 2010 (SIAM J. Sci. Comput. 32); Monaghan 1992 (force limit)",
         settings=dict(source="projection", density_relaxation=1.0, free_surface="density_open",
                       free_surface_sure_ratio=0.9, courant=0.25, force_factor=0.25),
-        scene_settings=_STABILISED_SCENES,
+        scene_settings=_PROJECTION_SCENES,
     ),
     "density_source": Preset(
         name="density_source",
@@ -81,9 +89,10 @@ PRESETS = {
 
 
 # Each named scene's default preset where it is not DEFAULT_PRESET: the one that measured best for it. With
-# the projection the flume's waves decay along it beyond the bound, and the plate's sensors read under the
-# quasi-static load and miss waves (the figures: docs/stability.md, the projection made the default).
-SCENE_PRESETS = {"wave_flume": "density_source", "plate_impact": "density_source"}
+# the projection the flume's waves decay along it beyond the bound (docs/stability.md, the projection made the
+# default); the plate takes the projection since its free surface is held at rho0 g dx/2 (docs/stability.md,
+# the free surface half a spacing down).
+SCENE_PRESETS = {"wave_flume": "density_source"}
 
 
 def scene_default(scene: str) -> str:

@@ -4,7 +4,9 @@ PPE, Eq. (11) with Shao's Laplacian, Eqs. (14)/(19) of Zheng et al. 2014, writte
     c_ij = -m 8/(rho_i + rho_j)^2 x_ij.gradW~_ij / (r_ij^2 + eta^2) >= 0,   (A p)_i = sum_j c_ij (p_i - p_j),
     fluid rows:  b_i = beta (rho*_i - rho0)/(rho0 dt^2)  [+ sum_j c_ij rho0 g.x_ij, hydrostatic consistency]
 (beta = Numerics.density_relaxation: 1 is Eq. 11; the default 1.5 is explained in `assemble`)
-over the unknowns; free-surface particles (Eq. 20) are Dirichlet p = 0 and enter only the diagonal.
+over the unknowns; free-surface particles (Eq. 20) are Dirichlet, p = 0 or (surface_pressure="half_spacing") the
+hydrostatic pressure half a spacing below the surface (surface_values), and enter the diagonal and, through
+their values, the right-hand side of their unknown neighbours.
 Wall rows ("extrapolated", default) couple to fluid neighbours only and make p_w the c-weighted mean of
 p_f + rho0 g.(x_w - x_f); with wall_rows="fluid" walls are solved like fluid against their own reference
 density (Sec. 2.4). source="mixed" replaces the fluid source by -div(u*)/dt + relaxation (rho^n - rho0)/(rho0 dt^2).
@@ -101,7 +103,7 @@ class PressureSolver:
                  rho0: float = 1000.0, gravity=(0.0, -9.81), hydrostatic_consistency: bool = True,
                  wall_wet_ratio: float = 0.0, wall_wet: str = "fluid", dx: float = 0.0,
                  free_surface: str = "density", divergence_threshold: float = 1.5,
-                 predictor_fraction: float = 1.0):
+                 predictor_fraction: float = 1.0, surface_pressure: str = "zero"):
         self.pt = particles
         self.dim = particles.dim
         self.h_inv = 1.0 / h
@@ -140,6 +142,10 @@ class PressureSolver:
         if (self.geometric or self.density_open) and not dx > 0:
             raise ValueError(f"free_surface={free_surface!r} needs the particle spacing, got dx={dx!r}")
         self.div_threshold = float(divergence_threshold)
+        self.half_spacing = surface_pressure == "half_spacing"
+        if self.half_spacing and not dx > 0:
+            raise ValueError(f"surface_pressure='half_spacing' needs the particle spacing, got dx={dx!r}")
+        self.half_dx = 0.5 * float(dx)
         self.volume = self.mass / float(rho0)
         self.hydro_consistent = bool(hydrostatic_consistency)
         self.rho_g = ti.Vector([rho0 * g for g in gravity])
@@ -306,6 +312,45 @@ class PressureSolver:
         return empty
 
     @ti.kernel
+    def surface_values(self, pairs: ti.template()):
+        """surface_pressure="half_spacing": the Dirichlet value of a free-surface fluid particle is the
+        hydrostatic pressure half a spacing below the surface, p_s = rho0 max(0, -g.n) dx/2. A lattice's top
+        row lies dx/2 below the surface it represents, so p = 0 at its centres shifts the whole field by
+        rho0 g dx/2 (the bed reads 0.985 rho g d at 40 spacings; a lid resting on the water reads -rho0 g dx/2:
+        docs/stability.md). n is the outward unit normal of the water, -sum_j V_j grad W_ij over the fluid
+        neighbours, made tangent to the face of the nearest wall particle it touches (within CONTACT_DISTANCE dx:
+        a contact line meets a wall at a right angle): the water's own gradient tilts towards a wall beside it,
+        and with the wall particles counted it tilts away from those above the waterline, either way reading
+        the corner of still water 5 % off its neighbours and driving it sideways. A wall across an air gap (a
+        plate above the water, 1.75 dx from the top row at rest) does not count. Where no normal can be formed
+        (an isolated particle) p_s = 0. Other Dirichlet particles (dry walls) keep p = 0."""
+        for i in range(self.pt.rows[None]):
+            if self.pt.kind[i] == Kind.FLUID and self.pt.unknown[i] == 0:
+                xi = self.pt.x[i]
+                gsum = ti.Vector.zero(float, self.dim)
+                wall_n = ti.Vector.zero(float, self.dim)
+                nearest = 1e30
+                for k in range(pairs.start[i], pairs.start[i + 1]):
+                    j = pairs.j[k]
+                    x_ij = xi - self.pt.x[j]
+                    r2 = x_ij.dot(x_ij)
+                    if self.pt.kind[j] == Kind.FLUID:
+                        if r2 > EPS_R * EPS_R:
+                            gsum += self.volume * grad_w_cubic(x_ij, self.h_inv, self.a_d)
+                    elif r2 < nearest and r2 < self.contact_r2:
+                        f = self.pt.face[j]
+                        depth = f.norm()
+                        if depth > 0.0:
+                            nearest = r2
+                            wall_n = f / depth
+                gsum -= gsum.dot(wall_n) * wall_n
+                nn = gsum.norm()
+                ps = 0.0
+                if nn * self.h > 1e-9:
+                    ps = ti.max(0.0, self.rho_g.dot(gsum) / nn) * self.half_dx   # -rho0 g.n, n = -gsum/|gsum|
+                self.pt.p[i] = ps
+
+    @ti.kernel
     def _divergence_of(self, pairs: ti.template(), out: ti.template()):
         for i in range(self.pt.rows[None]):
             out[i] = self.position_divergence(pairs, i)
@@ -365,6 +410,7 @@ class PressureSolver:
             div = 0.0
             ext = 0.0
             ext_acc = 0.0
+            known = 0.0
             for k in range(pairs.start[i], pairs.start[i + 1]):
                 j = pairs.j[k]
                 wall_j = self.pt.kind[j] != Kind.FLUID
@@ -384,6 +430,9 @@ class PressureSolver:
                 else:
                     ext += c * self.rho_g.dot(x_ij)
                 ext_acc += c * self.wall_acc[None].dot(x_ij)
+                if ti.static(self.half_spacing):
+                    if self.pt.unknown[j] == 0:
+                        known += c * self.pt.p[j]   # a Dirichlet neighbour's value moves to the right-hand side
                 if fb:
                     ti.atomic_add(self.fallbacks[None], 1)
                 if ti.static(self.mixed or self.split):
@@ -422,6 +471,7 @@ class PressureSolver:
                             rhs -= (self.relax * self.carry * self.pt.rho[i] / self.pt.rho_ref[i]) * div / dt
                     if ti.static(self.hydro_consistent):
                         rhs += ext
+                rhs += known
             self.b[i] = rhs
 
     @ti.kernel

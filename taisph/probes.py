@@ -151,6 +151,7 @@ class ForceSampler:
     def __init__(self, particles, scene, data, *, h: float, mass: float, rho0: float,
                  reference_volume: bool = False):
         self.pt = particles
+        self.dry_walls_unloaded = scene.numerics.wall_rows == "extrapolated"   # see _force
         # the water's volumes m / rho_j (summation density) or m / rho0 (reference_volume: the projection,
         # sampled at r^{n+1}, where the summation density of r* no longer applies and rho^n is held at rho0)
         self.reference_volume = bool(reference_volume)
@@ -218,18 +219,25 @@ class ForceSampler:
             i = self.inv[self.member_pid[m]]
             xi = self.pt.x[i]
             acc = ti.Vector.zero(float, self.dim)
-            for s in range(pairs.start[i], pairs.start[i + 1]):
-                j = pairs.j[s]
-                if self.pt.kind[j] == Kind.FLUID:
-                    xj = self.pt.x[j]
-                    ok = True
-                    if self.side_sign[r] != 0:
-                        a = self.side_axis[r]
-                        ok = (xj[a] - self.side_level[r]) * self.side_sign[r] > 0
-                    if ok:
-                        gw = grad_w_cubic(xi - xj, self.h_inv, self.a_d)
-                        rho_j = self.rho0 if ti.static(self.reference_volume) else self.pt.rho[j]
-                        acc += self.mass / rho_j * (self.pt.p[i] + self.pt.p[j]) * gw
+            # an extrapolated wall that is not an unknown is dry (p = 0: no water within its reach, or a plate
+            # with none in contact, wall_wet="contact") and carries no load: its pairs reach water only across
+            # air (the top row, held at rho0 g dx/2 by pressure.surface_values, and rows below it within 2h)
+            carries = 1
+            if ti.static(self.dry_walls_unloaded):
+                carries = self.pt.unknown[i]
+            if carries == 1:
+                for s in range(pairs.start[i], pairs.start[i + 1]):
+                    j = pairs.j[s]
+                    if self.pt.kind[j] == Kind.FLUID:
+                        xj = self.pt.x[j]
+                        ok = True
+                        if self.side_sign[r] != 0:
+                            a = self.side_axis[r]
+                            ok = (xj[a] - self.side_level[r]) * self.side_sign[r] > 0
+                        if ok:
+                            gw = grad_w_cubic(xi - xj, self.h_inv, self.a_d)
+                            rho_j = self.rho0 if ti.static(self.reference_volume) else self.pt.rho[j]
+                            acc += self.mass / rho_j * (self.pt.p[i] + self.pt.p[j]) * gw
             self.F[r] += -(self.mass / self.rho0) * self.member_volume[m] * acc
 
 

@@ -58,6 +58,7 @@ CHOICES = {
     "position_update": ("trapezoid", "euler"),
     "wall_wet": ("fluid", "contact"),
     "free_surface": ("density", "divergence", "geometric", "density_open"),
+    "surface_pressure": ("zero", "half_spacing"),
     "isolated_water": ("error", "anchor"),
     "predictor": ("full", "half", "none"),
     "pressure_guess": ("previous", "extrapolated", "zero"),
@@ -324,12 +325,14 @@ def _as_run(numerics: dict) -> dict:
     """A file's numerics with the fields added after it was written set to what its run did without them, so
     that reading it back, or resuming it, keeps its physics: files without `plate_contact` took the tank walls'
     contact margin at a plate, files without `plate_top_contact` held every plate face with that one margin,
-    and files without `speed_limit` had no speed limit (the history: docs/stability.md, plate impact)."""
+    files without `speed_limit` had no speed limit (the history: docs/stability.md, plate impact), and files
+    without `surface_pressure` held the free surface at p = 0."""
     numerics = dict(numerics)
     if "plate_contact" not in numerics:
         numerics["plate_contact"] = numerics.get("wall_contact", Numerics.wall_contact)
     numerics.setdefault("plate_top_contact", numerics["plate_contact"])
     numerics.setdefault("speed_limit", 0.0)
+    numerics.setdefault("surface_pressure", "zero")
     numerics.setdefault("preset", CUSTOM_PRESET)   # files written before presets existed
     return numerics
 
@@ -367,6 +370,10 @@ class Numerics:
     free_surface_ratio: float = 0.99    # Eq. (20): rho* < ratio * rho_ref marks a free-surface (p = 0) particle
     free_surface_sure_ratio: float = 0.9  # "density_open": under this ratio Eq. 20 alone decides (a truncated
     #                                     kernel: 0.79 on a flat surface's top row; dips inside water: 0.97-0.99)
+    surface_pressure: str = "zero"      # the free surface's Dirichlet value: "zero" (p = 0 at its particles'
+    #                                     centres, the paper) or "half_spacing" (rho0 max(0, -g.n) dx/2, the
+    #                                     hydrostatic pressure half a spacing below the surface; pressure.py;
+    #                                     the projection preset's plate setting)
     divergence_threshold: float | None = None  # "divergence": div r below this is free surface (None: 1.5 2D, 2.4 3D)
     isolated_water: str = "error"       # water cut off from every p = 0 particle (singular PPE), found from the
     #                                     PPE's graph before every solve: "error" stops the run with

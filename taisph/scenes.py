@@ -313,12 +313,12 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
     `symmetry`: model the half y >= 0 of the flume, the centre line a plane of symmetry (Scene.mirror: mirror
     ghosts of the water, walls and plate near it, so the water there sees the other half as it would be),
     keeping the sensors with y >= 0 (the centre-line ones read their half patch) and the uplift of the plate's
-    half; `mirror_sensor` gives the twin of a sensor that is left out; the projection source does not support
-    a mirror plane yet. `plate=False` removes the plate (and its sensors) to measure the incident wave at its
-    position. 2D: the plate is a strip across the flume, the sensors those on its centre line.
+    half; `mirror_sensor` gives the twin of a sensor that is left out. `plate=False` removes the plate (and its
+    sensors) to measure the incident wave at its position. 2D: the plate is a strip across the flume, the
+    sensors those on its centre line.
 
-    Numerics: the preset's (None: this scene's default, "density_source", presets.SCENE_PRESETS: the
-    projection's plate loads are not yet understood, docs/stability.md) with its "wave_flume" and "plate"
+    Numerics: the preset's (None: the default, "projection", whose plate loads converge in dt once the free
+    surface is held at rho0 g dx/2: docs/stability.md) with its "wave_flume" and "plate"
     settings (the pressure solved half a step ahead, artificial viscosity 0.02, wall_wet="contact"), and in 2D its
     "plate_strip" ones (plate_contact=0.2: the contact rule at the strip's underside; every plate has it at its
     top and sides). The paper's full-step predictor (predictor="full", artificial_viscosity=0.01) brings the

@@ -163,7 +163,8 @@ class Simulation:
                                   wall_wet_ratio=num.wall_wet_ratio,
                                   wall_wet=num.wall_wet, dx=scene.dx, free_surface=num.free_surface,
                                   divergence_threshold=scene.divergence_threshold,
-                                  predictor_fraction=PREDICTOR_FRACTION[num.predictor])
+                                  predictor_fraction=PREDICTOR_FRACTION[num.predictor],
+                                  surface_pressure=num.surface_pressure)
         if num.cg_preconditioner == "multilevel":
             self.ppe.multilevel = MultilevelPreconditioner(self.ppe, self.grid)
         # scratch of the particle contact rule (its Jacobi pass), allocated only where the rule is on
@@ -301,6 +302,9 @@ class Simulation:
             self.particles.p.fill(0.0)
         elif guess == "extrapolated":
             ppe.extrapolate_guess(dt / self._dt_last if self._dt_last else 0.0, int(self._dt_last > 0))
+        if num.surface_pressure == "half_spacing":
+            ppe.surface_values(self.pairs)
+            mirror.sync("p")
         ppe.assemble(self.pairs, dt)
         iso = ppe.find_isolated(self.pairs, anchor=num.isolated_water == "anchor")
         if iso.unknowns and not iso.anchored:

@@ -56,6 +56,8 @@ VARIANTS = {
     "multilevel": {"cg_preconditioner": "multilevel"},
     "full predictor": {"predictor": "full"},   # the paper's (the wave flume defaults to "half")
     "half predictor": {"predictor": "half"},   # the wave flume's (the other scenes default to "full")
+    "surface p = 0": {"surface_pressure": "zero"},           # the paper's, every sweep scene's default
+    "surface half spacing": {"surface_pressure": "half_spacing"},   # the projection's plate setting
 }
 QUICK_VARIANTS = ("corrected", "f32")
 COLUMNS = ("case", "resolution", "variant", "status", "error", "t_reached", "t_end", "particles", "steps",

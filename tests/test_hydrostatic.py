@@ -2,9 +2,11 @@
 centre line within 3 % of rho g d, largest speed under 1 % of sqrt(g d), no particle leaving the tank.
 
 Measured facts these tests hold (docs/stability.md has the figures):
-- the free-surface Dirichlet p = 0 sits at the surface particles' centres, dx/2 below the water's surface, so
-  the whole field reads rho g dx/2 low: 2.5 % of rho g d at 20 spacings, more than the 2 % bound; the tests use
-  40 spacings (1.25 %).
+- held at p = 0 (surface_pressure="zero", the paper and density_source) the free surface sits at the surface
+  particles' centres, dx/2 below the water's surface, so the whole field reads rho g dx/2 low: 2.5 % of
+  rho g d at 20 spacings, more than the 2 % bound; the tests use 40 spacings (1.25 %). Held at rho0 g dx/2
+  instead (surface_pressure="half_spacing", the projection's plate setting) the bed reads within 0.5 % (the
+  last test).
 - the corrected variant holds every bound for 10 s with the default density-source gain 1.5; with Eq. 11's gain
   of 1 a mode at the wall/surface corners grows from about 5 s (max speed about 0.05 m/s and the bed probe 10 %
   off by 10 s): a strict expected failure, which a fix turns into a pass that flags the test.
@@ -123,3 +125,22 @@ def test_3d_corrected_variant_meets_every_bound_for_ten_seconds():
     rec = Record(3, "corrected", 10.0, length=0.16, width=0.16)
     b = report(rec, 0.5, 10.0)
     assert all(ok for ok, _ in b.values()), b
+
+
+@pytest.mark.parametrize("surface", ["zero", "half_spacing"])
+def test_the_surface_value_decides_whether_the_field_is_offset_by_half_a_spacing(surface):
+    """At 20 spacings (dx = 0.04 m, d = 0.8 m) the surface particles sit dx/2 below the surface they represent:
+    held at p = 0 ("zero", the paper) the whole field reads rho g dx/2 low (2.5 % of rho g d at the bed); held
+    at rho0 g dx/2 ("half_spacing") it reads the hydrostatic pressure at the particles, the bed within 0.5 %."""
+    rec = Record(2, "corrected", 2.0, dx=0.04, surface_pressure=surface)
+    assert rec.error is None, rec.error
+    w = rec.t >= 0.5
+    bed = rec.bed[w].mean() / (RHO * G * rec.depth)
+    rms = max(r for r, t in zip(rec.rms, rec.rms_t) if t >= 0.5)
+    offset = 0.5 * rec.scene.dx / rec.depth
+    if surface == "zero":
+        assert abs(bed - (1 - offset)) < 0.005, bed
+        assert rms > 0.8 * offset, rms
+    else:
+        assert abs(bed - 1) < 0.005, bed
+        assert rms < 0.2 * offset, rms

@@ -165,19 +165,44 @@ def test_a_dry_plate_over_still_water_reads_zero_only_with_contact_walls(wall_we
     read = dict(zip(sim.series_names()["probes"], sim.samples["probes"]))
     if wall_wet == "contact":
         assert np.all(p_plate == 0.0)
-        # Eq. 22 still sees the water's second layer at the edge of the kernel across the gap: a few Pa
-        assert abs(read["s13"]) < 10.0
+        # a dry plate particle carries no load (probes.ForceSampler): before, Eq. 22's pairs reached the water's
+        # second layer at the edge of the kernel across the gap and read a few Pa
+        assert read["s13"] == 0.0
     else:
         # the lowest plate layer lies 0.1375 m above the top water particles: about -rho g 0.14 m
         assert p_plate.min() < -0.5 * 1000 * 9.81 * 0.1375
         assert read["s13"] < -100.0
 
 
+@pytest.mark.parametrize("variant", ["corrected", pytest.param("standard", marks=pytest.mark.xfail(
+    strict=True, raises=AssertionError, reason="standard ISPH (the plain kernel gradient) does not hold the water "
+    "under the plate still: its sensors read 14.7 kPa (projection) and 654 Pa (density_source) within 1 s at "
+    "dx = 0.1 m, the still-water instability of tests/test_hydrostatic.py"))])
+@pytest.mark.parametrize("preset", ["projection", "density_source"])
+def test_a_dry_plate_reads_nothing_before_the_first_wave_can_reach_it(preset, variant):
+    """Issue 25's dry plate: until the paddle's first motion can have reached the plate (3 m out, at most
+    sqrt(g d) = 2.8 m/s: 1.07 s), every sensor reads within 1 % of rho g H of zero, in both variants. With the
+    surface held at rho0 g dx/2 (projection) a sensor read the top row's pressure across the air gap (57 Pa
+    on the strip at dx = 0.05 m, 17 Pa here from the second row) until a dry plate particle carried no load
+    (probes.ForceSampler)."""
+    import taisph
+    sc = quiet(dim=2, dx=0.1, t_end=1.0, preset=preset, variant=variant)
+    sim = taisph.Simulation(sc)
+    names = sim.series_names()["probes"]
+    sensors = [k for k, n in enumerate(names) if n.startswith("s")]
+    worst = 0.0
+    while sim.t < 1.0:
+        sim.step()
+        worst = max(worst, float(np.abs(sim.samples["probes"][sensors]).max()))
+    assert worst < 0.01 * 1000 * 9.81 * 0.125, worst
+
+
 @pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="a plate touching still water reads -rho g dx/2 (-232 Pa at dx = 0.05 m, -123 at "
-                   "0.025): the water's top row is at p under rho g dx/2 and the plate's wall pressure is "
-                   "extrapolated hydrostatically upward from it, so Eq. 22's sum reads suction at the face; the "
-                   "plate's sensors carry this bias at every wave (docs/stability.md, the plate's sensors)")
+                   reason="a plate touching still water reads +0.18 rho0 g dx/2 at dx = 0.05 m with the plate's "
+                   "numerics (projection, the surface held at rho0 g dx/2; -0.53 with p = 0 there, -0.95 with "
+                   "density_source): "
+                   "the scene is not at rest, water squirts from under the lid's ends at 0.2-0.5 m/s "
+                   "(docs/stability.md, the free surface half a spacing down)")
 def test_a_lid_resting_on_still_water_reads_no_load():
     """A plate (SolidBox) 0.4 m long laid on 0.4 m of still water (its first layer dx above the top row, the
     resting distance), contact walls as in plate_impact: at rest the load on its underside is zero, so its
@@ -188,7 +213,7 @@ def test_a_lid_resting_on_still_water_reads_no_load():
     sc = Scene(name="lid", dim=2, dx=dx, tank=Tank(lo=(0.0, 0.0), hi=(1.0, 0.8)),
                fluid=(FluidBlock(lo=(0.0, 0.0), hi=(1.0, d)),), solids=(SolidBox(lo=(0.3, d), hi=(0.7, d + 2 * dx)),),
                sensors=(Sensor("lid", (0.5, d), normal="-z"),), t_end=1.0,
-               numerics=Numerics.from_preset("density_source", wall_wet="contact", artificial_viscosity=0.01))
+               numerics=Numerics(wall_wet="contact", artificial_viscosity=0.01, surface_pressure="half_spacing"))
     sim = taisph.Simulation(sc)
     read = []
     while sim.t < 1.0:

@@ -136,6 +136,7 @@ numeric_fields = st.fixed_dictionaries({}, optional={
     "density_relaxation": number(-1.0, 3.0), "variant": st.sampled_from(["corrected", "standard", "x"]),
     "free_surface": st.sampled_from(["density", "divergence", "geometric", "density_open", "colour"]),
     "isolated_water": st.sampled_from(["error", "anchor", "ignore"]), "headroom": number(0.0, 5.0),
+    "surface_pressure": st.sampled_from(["zero", "half_spacing", "hydrostatic"]),
     "pressure_bound": number(0.0, 1e4), "spray_limit": number(-0.5, 1.5),
     "pressure_gradient": st.sampled_from(["hybrid", "symmetric", "difference", "sym"])})
 
