@@ -318,8 +318,9 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
     sensors those on its centre line.
 
     Numerics: the preset's (None: the default, "projection", whose plate loads converge in dt once the free
-    surface is held at rho0 g dx/2: docs/stability.md) with its "wave_flume" and "plate"
-    settings (the pressure solved half a step ahead, artificial viscosity 0.02, wall_wet="contact"), and in 2D its
+    surface is held at rho0 g dx/2: docs/stability.md) with its "wave_flume" and "plate" settings (the pressure
+    solved half a step ahead, artificial viscosity 0.02, wall_wet="contact", and with the projection
+    surface_pressure="half_spacing"), and in 2D its
     "plate_strip" ones (plate_contact=0.2: the contact rule at the strip's underside; every plate has it at its
     top and sides). The paper's full-step predictor (predictor="full", artificial_viscosity=0.01) brings the
     wave to the plate 10.7 % low (2D, dx = 0.05 m, plate removed), against 4.5 % with the half step.
