@@ -222,10 +222,7 @@ class ForceSampler:
             # an extrapolated wall that is not an unknown is dry (p = 0: no water within its reach, or a plate
             # with none in contact, wall_wet="contact") and carries no load: its pairs reach water only across
             # air (the top row, held at rho0 g dx/2 by pressure.surface_values, and rows below it within 2h)
-            carries = 1
-            if ti.static(self.dry_walls_unloaded):
-                carries = self.pt.unknown[i]
-            if carries == 1:
+            if ti.static(not self.dry_walls_unloaded) or self.pt.unknown[i] == 1:
                 for s in range(pairs.start[i], pairs.start[i + 1]):
                     j = pairs.j[s]
                     if self.pt.kind[j] == Kind.FLUID:
