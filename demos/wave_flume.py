@@ -7,7 +7,7 @@
 
 One run prints the height one wavelength from the paddle against the target H, the period, the wavelength
 fitted over all gauges against the dispersion relation, the reflection coefficient (gauges r0-r2, Mansard &
-Funke) and the decay of the wave height along the flume, and writes them to summary.json beside the run file.
+Funke) and the change of the wave height along the flume, and writes them to summary.json beside the run file.
 A study runs several flumes one after another and writes study.csv and study.png (height error against H/dx,
 or against the flume's particle count). The paper's wave (H = 0.125 m, T = 1.4 s, d = 0.8 m) by default; a 2D
 run at dx = 0.04 m to 14 s takes about 1.5 minutes on a 2-core CPU, dx = 0.02 m about 11; the length study
@@ -55,7 +55,7 @@ def run_one(kw, out: pathlib.Path, progress: bool):
           f"{s['period_L1']:.4f} s ({100 * s['period_error']:+.2f} %), wavelength {s['L_fit']:.3f} m "
           f"({100 * s['L_error']:+.2f} % of {s['L_theory']:.3f}), reflection {100 * s['reflection']:.1f} % "
           f"(from {s['reflection_from']:.1f} s), "
-          f"decay {s['decay_percent_per_m']:+.2f} % of H per m; {wall:.0f} s wall, "
+          f"height change along the flume {s['height_change_percent_per_m']:+.2f} % of H per m; {wall:.0f} s wall, "
           f"{sim.n * sim.step_count / wall:.3g} particle-steps/s", flush=True)
     return s
 

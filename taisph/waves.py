@@ -395,8 +395,8 @@ def flume_summary(run, periods: int | None = None, settle_periods: float = 2.0) 
     per-gauge waves (flume_waves); the height at `L1` (one wavelength from the paddle) and its error against the
     target H; the mean zero-crossing period there; the wavelength fitted over every gauge (fit_wavenumber,
     common window after the farthest gauge has settled) against the dispersion relation; the reflection
-    coefficient from gauges r0, r1, r2; and the decay of the first-harmonic height along the flume (a least-
-    squares line through the gauges, % of H per metre)."""
+    coefficient from gauges r0, r1, r2; and the change of the first-harmonic height along the flume (the slope
+    of a least-squares line through the gauges, % of H per metre: positive where the wave grows along it)."""
     scene = run.scene
     wm = scene.wave_maker
     wave = LinearWave(H=wm.H, T=wm.T, d=scene.still_water_depth, g=scene.material.g)
@@ -424,14 +424,14 @@ def flume_summary(run, periods: int | None = None, settle_periods: float = 2.0) 
     rows = [per_gauge[g.name] for g in distinct]
     dist = np.array([g.distance for g in rows])
     h1 = np.array([g.first_harmonic for g in rows])
-    decay = float(np.polyfit(dist, h1, 1)[0]) / wave.H * 100 if len(dist) > 1 else math.nan
+    change = float(np.polyfit(dist, h1, 1)[0]) / wave.H * 100 if len(dist) > 1 else math.nan
     at_l1 = per_gauge["L1"]
     return dict(
         H_target=wave.H, T=wave.T, L_theory=wave.L, dx=scene.dx, H_over_dx=wave.H / scene.dx,
         H_L1=at_l1.height, H_L1_error=at_l1.height / wave.H - 1, H1_L1=at_l1.first_harmonic,
         period_L1=at_l1.period, period_error=at_l1.period / wave.T - 1, periods_L1=at_l1.periods,
         L_fit=2 * math.pi / k_fit, L_error=wave.k / k_fit - 1, reflection=kr, H_incident=h_inc,
-        H_reflected=h_ref, reflection_from=t_back, decay_percent_per_m=decay,
+        H_reflected=h_ref, reflection_from=t_back, height_change_percent_per_m=change,
         window_common=(t_common, float(run.t[m][-1])),
         gauges={n: dict(distance=g.distance, height=g.height, first_harmonic=g.first_harmonic,
                         period=g.period, mean_level=g.mean_level, t_start=g.t_start, periods=g.periods)

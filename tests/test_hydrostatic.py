@@ -7,12 +7,14 @@ Measured facts these tests hold (docs/stability.md has the figures):
   rho g d at 20 spacings, more than the 2 % bound; the tests use 40 spacings (1.25 %). Held at rho0 g dx/2
   instead (surface_pressure="half_spacing", the projection's plate setting) the bed reads within 0.5 % (the
   last test).
-- the corrected variant holds every bound for 10 s with the default density-source gain 1.5; with Eq. 11's gain
-  of 1 a mode at the wall/surface corners grows from about 5 s (max speed about 0.05 m/s and the bed probe 10 %
-  off by 10 s): a strict expected failure, which a fix turns into a pass that flags the test.
-- the standard variant (plain kernel gradient) blows up within 0.4 s with the same settings (strict xfail): it
-  throws its water over the walls, which is spray since issue 24, and stops by name when more than
-  Numerics.spray_limit (1 %) of it has left (WaterLossError at 1.02 s, AMD EPYC, 2026-12-21).
+- the corrected variant holds every bound with the default preset (the projection) for 10 s in the default
+  suite, for 60 s and with dt fixed at a tenth of its step in the slow tests (issue 25, item 3); so does the
+  density_source preset for 10 s with Eq. 11's gain of 1 in place of its 1.5 (a slow test).
+- the standard variant (plain kernel gradient) fails within 0.1 s (strict xfail): at the free surface the
+  plain gradient's truncated kernel holds the top row up with half of gravity (0.509 g after one step from
+  rest, the corrected gradient 1.000 g; docs/stability.md), and the projection's pressure, which carries no
+  density error, has nothing that makes up the rest: the top row falls into the next, is taken for interior
+  water, and the PPE is left without a free surface (PressureSolveError at t = 0.07 s).
 """
 import math
 
@@ -92,10 +94,11 @@ def test_2d_corrected_variant_meets_every_bound_for_ten_seconds(corrected_2d):
 
 
 @pytest.mark.slow  # 55 s; a stability finding (docs/stability.md), kept out of the 15-minute default run
-@pytest.mark.xfail(strict=True, reason="Eq. 11's gain 1 damps too weakly with the trapezoid update: a corner "
-                                        "mode grows from about 5 s (0.05 m/s and bed probe 10 % off by 10 s)")
-def test_2d_corrected_variant_with_eq11_gain_of_one_meets_every_bound_for_ten_seconds():
-    b = report(Record(2, "corrected", 10.0, density_relaxation=1.0), 0.5, 10.0)
+def test_2d_density_source_with_eq11_gain_of_one_meets_every_bound_for_ten_seconds():
+    """Eq. 11 at the paper's gain of 1 with the density_source preset's other choices: the corner mode that
+    once grew from about 5 s (and was why the preset's gain is 1.5) no longer does; which later change cured
+    it is not identified (docs/stability.md, still water)."""
+    b = report(Record(2, "corrected", 10.0, preset="density_source", density_relaxation=1.0), 0.5, 10.0)
     assert all(ok for ok, _ in b.values()), b
 
 
@@ -105,8 +108,9 @@ def test_2d_half_step_predictor_meets_every_bound_for_ten_seconds():
     assert all(ok for ok, _ in b.values()), b
 
 
-@pytest.mark.xfail(strict=True, reason="standard ISPH (plain kernel gradient) blows up within 0.4 s here, throwing "
-                                        "its water over the walls (WaterLossError at about 1 s)")
+@pytest.mark.xfail(strict=True, reason="standard ISPH (plain kernel gradient) holds the top row up with half of "
+                                        "gravity: it falls into the next and the PPE is left without a free surface "
+                                        "(PressureSolveError at 0.07 s)")
 def test_2d_standard_variant_meets_every_bound_for_ten_seconds():
     b = report(Record(2, "standard", 10.0), 0.5, 10.0)
     assert all(ok for ok, _ in b.values()), b
@@ -124,6 +128,24 @@ def test_3d_corrected_variant_meets_every_bound_at_coarse_resolution_for_two_sec
 def test_3d_corrected_variant_meets_every_bound_for_ten_seconds():
     rec = Record(3, "corrected", 10.0, length=0.16, width=0.16)
     b = report(rec, 0.5, 10.0)
+    assert all(ok for ok, _ in b.values()), b
+
+
+@pytest.mark.slow  # about 100 s: issue 25's item 3 (docs/stability.md, still water over 60 s and at a tenth of the step)
+def test_2d_still_water_meets_every_bound_for_sixty_seconds():
+    b = report(Record(2, "corrected", 60.0), 0.5, 60.0)
+    assert all(ok for ok, _ in b.values()), b
+
+
+@pytest.mark.slow  # about 400 s (15,500 steps)
+def test_2d_still_water_meets_every_bound_with_dt_fixed_at_a_tenth_of_its_step():
+    """Issue 25: no lower bound on dt. Eq. 11's source scales the density error by 1/dt^2, and a fixed 1 ms
+    step blew a density-source tank up at 8.4 s; the projection's pressure carries no density error."""
+    sc = scenes.hydrostatic(dim=2, dx=0.02)
+    step = sc.numerics.force_factor * math.sqrt(sc.h / G)   # the force limit sets the step in still water
+    rec = Record(2, "corrected", 20.0, dt_max=step / 10, dt_floor=0.0)
+    assert np.median(np.diff(rec.t)) == pytest.approx(step / 10, rel=1e-9)
+    b = report(rec, 0.5, 20.0)
     assert all(ok for ok, _ in b.values()), b
 
 
