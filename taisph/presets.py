@@ -88,11 +88,12 @@ PRESETS = {
 }
 
 
-# Each named scene's default preset where it is not DEFAULT_PRESET: the one that measured best for it. With
-# the projection the flume's waves decay along it beyond the bound (docs/stability.md, the projection made the
-# default); the plate takes the projection since its free surface is held at rho0 g dx/2 (docs/stability.md,
+# Each named scene's default preset where it is not DEFAULT_PRESET: none now. The wave flume was the last to
+# keep density_source; over 40 periods at dx = 0.04 m the projection brings the wave to L1 2.9 % low against
+# its 8.4 %, 2.5 % long against 3.4 %, in 3,080 steps against 10,256 (docs/stability.md, the flume on the
+# projection); the plate takes the projection since its free surface is held at rho0 g dx/2 (docs/stability.md,
 # the free surface half a spacing down).
-SCENE_PRESETS = {"wave_flume": "density_source"}
+SCENE_PRESETS: dict = {}
 
 
 def scene_default(scene: str) -> str:

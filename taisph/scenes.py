@@ -189,8 +189,8 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
     (with `variant` and the keyword overrides): set its artificial_viscosity yourself (a warning says so when
     it is 0). 3D: `width` (m) wide, gauges on the centre line.
 
-    Numerics: the preset's (None: this scene's default, "density_source", presets.SCENE_PRESETS: the
-    projection's waves decay too fast along the flume, docs/stability.md) with its "wave_flume" settings: the pressure
+    Numerics: the preset's (None: the default, "projection": over 40 periods it measured closer to the target
+    wave than "density_source" in a third of the steps, docs/stability.md) with its "wave_flume" settings: the pressure
     is solved half a step ahead (predictor="half"): the paper's full-step predictor damps a wave by
     (pi/2) omega dt per period, 6 % of its height over one wavelength at dx = 0.04 m (docs/stability.md,
     wave height); and an artificial viscosity of 0.02 (Scene.nu_artificial):

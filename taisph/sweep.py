@@ -58,6 +58,8 @@ VARIANTS = {
     "half predictor": {"predictor": "half"},   # the wave flume's (the other scenes default to "full")
     "surface p = 0": {"surface_pressure": "zero"},           # the paper's, every sweep scene's default
     "surface half spacing": {"surface_pressure": "half_spacing"},   # the projection's plate setting
+    "density source": {"preset": "density_source"},   # the whole formulation of before issue 25 (taisph.presets)
+    "zheng2014": {"preset": "zheng2014"},             # the paper's choices exactly
 }
 QUICK_VARIANTS = ("corrected", "f32")
 COLUMNS = ("case", "resolution", "variant", "status", "error", "t_reached", "t_end", "particles", "steps",

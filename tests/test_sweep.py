@@ -58,6 +58,9 @@ def test_a_variant_that_is_the_scene_default_is_skipped():
     assert S._is_default("wave_flume", 0.1, "half predictor") and S._is_default("hydrostatic", 0.08, "full predictor")
     assert not S._is_default("wave_flume", 0.1, "full predictor")
     assert not S._is_default("dam_break", 10, "f32") and not S._is_default("dam_break", 10, "corrected")
+    # a preset is a variant too: the whole formulation, with the scene's own settings
+    assert S._scene("wave_flume", 0.1, S.VARIANTS["density source"]).numerics.preset == "density_source"
+    assert not S._is_default("wave_flume", 0.1, "density source") and not S._is_default("hydrostatic", 0.08, "zheng2014")
 
 
 def _child(case, res, variant, out, arch=None):
