@@ -103,14 +103,16 @@ def coarse_flume(tmp_path_factory, preset):
 @pytest.mark.parametrize("preset", ["projection", "density_source"])
 def test_coarse_flume_period_wavelength_and_height(tmp_path_factory, preset):
     """The wave one wavelength from the paddle (measured to 14 s, AMD EPYC: H1 -1.0 % with the projection,
-    -3.2 % with the density source). The wave reflected at the far end is back at full height only from
-    13.9 s, so reflection is a slow test."""
+    -3.2 % with the density source): the default within issue 25's 3 %, the density source within the 5 % of
+    the issue that built the flume. The wave reflected at the far end is back at full height only from 13.9 s,
+    so reflection is a slow test."""
     s = coarse_flume(tmp_path_factory, preset)
     assert abs(s["period_error"]) < 0.01                # the paddle's period, to the zero-crossing accuracy
     assert abs(s["L_error"]) < 0.03                     # +1.5 to +1.9 % measured to 14 s; the 2 % bound: slow tests
     assert math.isnan(s["reflection"])                  # too short to measure it, and it says so
-    assert abs(s["H1_L1"] / s["H_target"] - 1) < 0.05
-    assert abs(s["H_L1_error"]) < 0.05
+    bound = 0.03 if preset == "projection" else 0.05
+    assert abs(s["H1_L1"] / s["H_target"] - 1) < bound
+    assert abs(s["H_L1_error"]) < bound
 
 
 @pytest.mark.parametrize("preset", [
