@@ -99,8 +99,8 @@ def main(argv=None) -> int:
     r.add_argument("--t-end", type=float, default=None, help="simulated time (s)")
     r.add_argument("--variant", choices=("standard", "corrected"), default="corrected")
     r.add_argument("--preset", choices=list(PRESETS), default=None,
-                   help="the named formulation (default: the scene's, presets.SCENE_PRESETS, else "
-                        f"{DEFAULT_PRESET}; `python -m taisph presets` lists them)")
+                   help=f"the named formulation (default: {DEFAULT_PRESET}, every scene's; "
+                        "`python -m taisph presets` lists them)")
     r.add_argument("--arch", choices=("auto", "cpu", "cuda"), default="auto")
     r.add_argument("--precision", choices=("auto", "f64", "f32"), default="auto")
     r.add_argument("--out", default=None, help="run file to write (HDF5)")

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-DEFAULT_PRESET = "projection"
+DEFAULT_PRESET = "projection"   # every named scene's too (the flume was the last to move: docs/stability.md)
 CUSTOM = "custom"   # the label of numerics given field by field (and of run files written before presets existed)
 
 
@@ -46,10 +46,10 @@ _STABILISED_SCENES = {
 _EQ11 = dict(source="density", free_surface="density", free_surface_sure_ratio=0.9, courant=0.2, force_factor=0.075)
 
 # The projection's plate holds the free surface at the hydrostatic pressure half a spacing below it: with p = 0
-# at the surface particles' centres the field's zero sits dx/2 below the surface and a plate meeting the water reads
-# rho0 g dx/2 of suction, of the order of the quasi-static load (docs/stability.md, the free surface half a
-# spacing down). Not every scene's yet: with g alone in the surface value the dam break's wall means at H/dx =
-# 40 fell by 5-10 % and the projection flume's wave at L1 by 3 % (the same section).
+# at the surface particles' centres the field's zero sits dx/2 below the surface and a plate meeting the water
+# reads rho0 g dx/2 of suction, of the order of the quasi-static load. Not every scene's yet: with g alone in
+# the surface value the accelerating surfaces of the dam break and the flume measured worse (docs/stability.md,
+# the free surface half a spacing down).
 _PROJECTION_SCENES = {**_STABILISED_SCENES, "plate": dict(_STABILISED_SCENES["plate"], surface_pressure="half_spacing")}
 
 PRESETS = {
@@ -86,19 +86,6 @@ PRESETS = {
         scene_settings={},
     ),
 }
-
-
-# Each named scene's default preset where it is not DEFAULT_PRESET: none now. The wave flume was the last to
-# keep density_source; over 40 periods at dx = 0.04 m the projection brings the wave to L1 2.9 % low against
-# its 8.4 %, 2.5 % long against 3.4 %, in 3,080 steps against 10,256 (docs/stability.md, the flume on the
-# projection); the plate takes the projection since its free surface is held at rho0 g dx/2 (docs/stability.md,
-# the free surface half a spacing down).
-SCENE_PRESETS: dict = {}
-
-
-def scene_default(scene: str) -> str:
-    """The preset a named scene starts from when none is given."""
-    return SCENE_PRESETS.get(scene, DEFAULT_PRESET)
 
 
 def preset(name: str) -> Preset:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import math
 
-from .presets import preset as _preset, scene_default
+from .presets import DEFAULT_PRESET, preset as _preset
 from .scene import (LATTICE_TOL, DampingZone, FluidBlock, Fluid, ForceGauge, Numerics, PressureProbe, Scene, Sensor,
                     Slope, SolidBox, SurgeFront, Tank, WaveGauge, WaveMaker, whole_spacings)
 
@@ -17,17 +17,16 @@ def _finite(**values):
             raise ValueError(f"{name}={v!r} must be a finite number (SI units: m, s)")
 
 
-def _numerics(numerics, variant, overrides, preset, kinds=(), scene=""):
-    """The scene's Numerics: `numerics` as given, or else the named `preset` (None: the scene's default,
-    presets.scene_default) with its settings for these scene kinds (taisph.presets); then the variant and the
-    caller's keyword overrides."""
+def _numerics(numerics, variant, overrides, preset, kinds=()):
+    """The scene's Numerics: `numerics` as given, or else the named `preset` (None: presets.DEFAULT_PRESET) with
+    its settings for these scene kinds (taisph.presets); then the variant and the caller's keyword overrides."""
     from dataclasses import replace
     if numerics is not None:
         if preset is not None:
             raise ValueError(f"give numerics= or preset= (got both, preset={preset!r}): a preset is a whole set of "
                              f"numerics; change single fields by keyword (e.g. courant=0.2)")
         return replace(numerics, variant=variant, **overrides)
-    name = scene_default(scene) if preset is None else preset
+    name = DEFAULT_PRESET if preset is None else preset
     return Numerics.from_preset(name, **{**_kind_settings(name, kinds), **overrides, "variant": variant})
 
 
@@ -59,7 +58,7 @@ def hydrostatic(dim: int = 2, dx: float = 0.04, depth: float = 0.8, length: floa
     stability suite).
     """
     _finite(dx=dx, depth=depth, length=length, width=width, freeboard=freeboard, t_end=t_end)
-    numerics = _numerics(numerics, variant, numerics_overrides, preset, ("hydrostatic",), "hydrostatic")
+    numerics = _numerics(numerics, variant, numerics_overrides, preset, ("hydrostatic",))
     horizontal = (length,) if dim == 2 else (length, width)
     if dim not in (2, 3):
         raise ValueError(f"dim={dim!r} must be 2 or 3")
@@ -106,7 +105,7 @@ def dam_break(dim: int = 2, a: float = 0.146, dx: float | None = None, width: fl
     g = (material or Fluid()).g
     if t_end is None:
         t_end = 3.5 / (2 * g / a) ** 0.5 if g > 0 else 1.0
-    numerics = _numerics(numerics, variant, numerics_overrides, preset, (), "dam_break")
+    numerics = _numerics(numerics, variant, numerics_overrides, preset)
     width = a if width is None else width
     across = () if dim == 2 else (width,)
     mid = () if dim == 2 else (0.5 * width,)
@@ -155,7 +154,7 @@ def dam_break_wall(dim: int = 2, H: float = 0.6, dx: float | None = None, t_end:
     g = (material or Fluid()).g
     if t_end is None:
         t_end = 7.0 / (g / H) ** 0.5 if g > 0 else 1.0
-    numerics = _numerics(numerics, variant, numerics_overrides, preset, (), "dam_break_wall")
+    numerics = _numerics(numerics, variant, numerics_overrides, preset)
     tank = Tank(lo=(0.0, 0.0), hi=(length, 3 * H))
     column = FluidBlock(lo=(0.0, 0.0), hi=(2 * H, H))
     probes = tuple(PressureProbe(name, (length, z / 0.6 * H)) for name, z in MARRONE_SENSORS)
@@ -231,7 +230,7 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
                       "Pass artificial_viscosity=0.02 (the scene's default) unless that is what you test.",
                       UserWarning, stacklevel=2)
     numerics = _numerics(numerics, variant, numerics_overrides, preset,
-                         ("wave_flume",) + (("slope",) if absorber == "slope" else ()), "wave_flume")
+                         ("wave_flume",) + (("slope",) if absorber == "slope" else ()))
     room = math.ceil((0.5 * stroke + 2 * dx) / dx) * dx  # behind the paddle at full retraction, 2 dx spare
     x_p = room + numerics.support_layers * dx  # the paddle is as thick as the tank's walls
     x_abs = x_p + working_length
@@ -357,7 +356,7 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
     if not plate_length > 0 or not plate_width > 0:
         raise ValueError(f"the plate {plate_length!r} x {plate_width!r} m must have positive sides")
     if numerics is None:
-        preset = scene_default("plate_impact") if preset is None else preset
+        preset = DEFAULT_PRESET if preset is None else preset
         kinds = ("plate",) + (("plate_strip",) if dim == 2 else ())
         numerics_overrides = {**_kind_settings(preset, kinds), **numerics_overrides}
     from .waves import LinearWave, PistonMotion

@@ -302,7 +302,7 @@ class Simulation:
             self.particles.p.fill(0.0)
         elif guess == "extrapolated":
             ppe.extrapolate_guess(dt / self._dt_last if self._dt_last else 0.0, int(self._dt_last > 0))
-        if num.surface_pressure == "half_spacing":
+        if ppe.half_spacing:
             ppe.surface_values(self.pairs)
             mirror.sync("p")
         ppe.assemble(self.pairs, dt)

@@ -42,13 +42,11 @@ def test_every_scene_takes_every_preset_and_records_its_name(name):
 
 
 @pytest.mark.filterwarnings("ignore:plate_impact")
-def test_each_scene_starts_from_its_measured_default():
+def test_each_scene_starts_from_the_default_preset():
+    assert presets.DEFAULT_PRESET == "projection"
     for name in scenes.SCENES:
         kw = dict(dim=2, dx=0.1) if name == "plate_impact" else dict(dim=2)
-        assert scenes.get(name, **kw).numerics.preset == presets.scene_default(name)
-    assert presets.scene_default("dam_break_wall") == presets.DEFAULT_PRESET == "projection"
-    assert presets.scene_default("wave_flume") == "projection"
-    assert presets.scene_default("plate_impact") == "projection"
+        assert scenes.get(name, **kw).numerics.preset == presets.DEFAULT_PRESET, name
     assert scenes.plate_impact(dim=3, dx=0.1, symmetry=True).mirror   # its default takes a mirror plane
 
 

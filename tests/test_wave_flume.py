@@ -87,26 +87,28 @@ def test_flume_warns_when_given_numerics_turn_the_stabiliser_off():
 
 
 # -- runs ------------------------------------------------------------------------------------------------------
-_COARSE = {}
+@pytest.fixture(scope="module")
+def coarse_flume(tmp_path_factory):
+    """coarse_flume(preset): 2D, dx = 0.04 m (H/dx = 3.1), damping zone one wavelength long, to t = 14 s: two
+    whole periods at the farthest gauge after the ramped wave front has passed; each preset run once."""
+    done = {}
 
-
-def coarse_flume(tmp_path_factory, preset):
-    """2D, dx = 0.04 m (H/dx = 3.1), damping zone one wavelength long, to t = 14 s: two whole periods at the
-    farthest gauge after the ramped wave front has passed; run once per preset (the file runs in one worker)."""
-    if preset not in _COARSE:
-        _COARSE[preset] = run_flume(tmp_path_factory.mktemp(f"coarse_{preset}"), dx=0.04, t_end=14.0, preset=preset)
-        print(preset, {k: _COARSE[preset][k] for k in ("H1_L1", "H_L1_error", "L_error", "period_error",
+    def summary(preset):
+        if preset not in done:
+            done[preset] = run_flume(tmp_path_factory.mktemp(f"coarse_{preset}"), dx=0.04, t_end=14.0, preset=preset)
+            print(preset, {k: done[preset][k] for k in ("H1_L1", "H_L1_error", "L_error", "period_error",
                                                          "height_change_percent_per_m")})
-    return _COARSE[preset]
+        return done[preset]
+    return summary
 
 
 @pytest.mark.parametrize("preset", ["projection", "density_source"])
-def test_coarse_flume_period_wavelength_and_height(tmp_path_factory, preset):
+def test_coarse_flume_period_wavelength_and_height(coarse_flume, preset):
     """The wave one wavelength from the paddle (measured to 14 s, AMD EPYC: H1 -1.0 % with the projection,
     -3.2 % with the density source): the default within issue 25's 3 %, the density source within the 5 % of
     the issue that built the flume. The wave reflected at the far end is back at full height only from 13.9 s,
     so reflection is a slow test."""
-    s = coarse_flume(tmp_path_factory, preset)
+    s = coarse_flume(preset)
     assert abs(s["period_error"]) < 0.01                # the paddle's period, to the zero-crossing accuracy
     assert abs(s["L_error"]) < 0.03                     # +1.5 to +1.9 % measured to 14 s; the 2 % bound: slow tests
     assert math.isnan(s["reflection"])                  # too short to measure it, and it says so
@@ -121,13 +123,13 @@ def test_coarse_flume_period_wavelength_and_height(tmp_path_factory, preset):
         strict=True, reason="the projection's wave grows by 1.69 % of H a metre along the flume (1 % asked; the "
         "density source +0.23 to +0.51 %), 0.72 % at half its step, and also with the damping zone moved "
         "1.2 m further out (2.1 %/m): an error first order in dt, not found; open in issue 25"))])
-def test_coarse_flume_height_holds_along_the_flume(tmp_path_factory, preset):
+def test_coarse_flume_height_holds_along_the_flume(coarse_flume, preset):
     """The slope of the first-harmonic height through the gauges at 1.0-3.75 m, % of H per m (positive: the
     wave grows). To 10.8 s (one period at the farthest gauge) it read -0.28 %/m with one thread and -1.24
     with two (AMD EPYC, density source): one wave's figure, set by round-off; to 14 s +0.23 and +0.51 %/m.
     The two gauges nearest the damping zone (3.72 and 3.75 m) read 2-4 % over those at 3.0 m with either
     preset, so part of the slope is the zone's entrance."""
-    s = coarse_flume(tmp_path_factory, preset)
+    s = coarse_flume(preset)
     assert abs(s["height_change_percent_per_m"]) < 1.0
 
 
