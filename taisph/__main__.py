@@ -1,4 +1,4 @@
-"""Command line: `python -m taisph scenes | presets | run | bench | render | vtk` (see README)."""
+"""Command line: `python -m taisph scenes | presets | methods | run | bench | render | vtk` (see README)."""
 from __future__ import annotations
 
 import argparse
@@ -58,6 +58,16 @@ def _presets(_args):
     return 0
 
 
+def _methods(args):
+    if args.departures:
+        from .scene import departures_table
+        print(departures_table())
+    else:
+        from .methods import describe
+        print(describe())
+    return 0
+
+
 def _bench(args):
     from .backend import init
     from .bench import main
@@ -114,6 +124,10 @@ def main(argv=None) -> int:
     s.set_defaults(func=_scenes)
     pr = sub.add_parser("presets", help="list the named formulations with their citations and settings")
     pr.set_defaults(func=_presets)
+    me = sub.add_parser("methods", help="list every registry of method choices with its entries and citations")
+    me.add_argument("--departures", action="store_true",
+                    help="print the table of the default's departures from the paper (the README's) instead")
+    me.set_defaults(func=_methods)
     b = sub.add_parser("bench", help="time the 3D hydrostatic tank at two sizes")
     b.add_argument("--json", action="store_true", help="one JSON object per case")
     b.add_argument("--sizes", type=int, nargs="+", default=[50_000, 231_000])

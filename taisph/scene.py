@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 
 import numpy as np
 
+from .methods import REGISTRY, choices as method_choices, departures_table as _departures_table
 from .presets import CUSTOM as CUSTOM_PRESET, DEFAULT_PRESET, preset as _preset
 
 # Scene.from_dict(check_lattice=False) reads run files written before the whole-dx rule existed
@@ -28,10 +29,8 @@ def whole_spacings(length: float, step: float) -> int | None:
     k = round(n)
     return k if abs(n - k) <= LATTICE_TOL else None
 
-VARIANTS = {
-    "standard": "plain kernel gradient (Shao & Lo 2003)",
-    "corrected": "Khayyer's corrected kernel gradient L_i grad W, Eqs. (16)-(19) of Zheng et al. 2014",
-}
+# the kernel-gradient variants and every other registry's allowed names (taisph.methods)
+VARIANTS = {m.name: f"{m.summary} ({m.cites})" for m in REGISTRY["variant"].entries}
 
 
 def _version() -> str:
@@ -51,20 +50,7 @@ def _vec(name: str, value, dim: int | None = None) -> tuple[float, ...]:
     return out
 
 
-CHOICES = {
-    "pressure_gradient": ("hybrid", "symmetric", "difference"),
-    "wall_rows": ("extrapolated", "fluid"),
-    "source": ("density", "mixed", "projection"),
-    "position_update": ("trapezoid", "euler"),
-    "wall_wet": ("fluid", "contact"),
-    "free_surface": ("density", "divergence", "geometric", "density_open"),
-    "surface_pressure": ("zero", "half_spacing"),
-    "isolated_water": ("error", "anchor"),
-    "predictor": ("full", "half", "none"),
-    "pressure_guess": ("previous", "extrapolated", "zero"),
-    "cg_preconditioner": ("jacobi", "multilevel"),
-    "neighbour_list": ("verlet", "direct"),
-}
+CHOICES = {name: allowed for name, allowed in method_choices().items() if name != "variant"}
 
 # free_surface="divergence": div r below this marks the free surface (Lee et al. 2008: 1.5 in 2D, 2.4 in 3D;
 # div r = dim in the bulk)
@@ -819,3 +805,9 @@ class Scene:
                         f"than dx, a gap the water collapses into; use a whole number of spacings, e.g. "
                         f"{lo_n * dx:.6g} or {(lo_n + 1) * dx:.6g} m")
         return None
+
+
+def departures_table() -> str:
+    """The default formulation's departures from the paper's (the `zheng2014` preset) as a markdown table, from
+    the method registries (taisph.methods): the README's table, `python -m taisph methods --departures`."""
+    return _departures_table(asdict(Numerics()), asdict(Numerics.from_preset("zheng2014")))
