@@ -152,6 +152,9 @@ RULES = (
 )
 
 REGISTRY = {r.field: r for r in REGISTRIES}
+
+# Numerics.predictor: r* = r^n + fraction dt u* (integrator.predictor; the density source carried over the rest)
+PREDICTOR_FRACTION = {"full": 1.0, "half": 0.5, "none": 0.0}
 RULE = {r.field: r for r in RULES}
 
 

@@ -32,6 +32,7 @@ import taichi as ti
 
 from .kernels import EPS_R, alpha, dwdr_cubic, grad_w_cubic
 from .kinds import Kind
+from .methods import PREDICTOR_FRACTION
 
 # free_surface="geometric": P = x_i + REACH dx n is tested for a particle within VOID dx (the reference of
 # stability.geometric_surface: void 1 dx, reach 1.5 dx; within 2h = 2.6 dx of i, so the pair list holds them)
@@ -96,14 +97,18 @@ UNIT_ROUNDOFF = {"f32": 2.0 ** -24, "f64": 2.0 ** -53}
 
 @ti.data_oriented
 class PressureSolver:
-    def __init__(self, particles, pair_capacity: int, *, h: float, mass: float, variant: str,
-                 eta_factor: float, free_surface_ratio: float, tol: float, max_iter: int,
-                 free_surface_sure_ratio: float = 0.9,
-                 source: str = "density", relaxation: float = 1.0, wall_rows: str = "extrapolated",
-                 rho0: float = 1000.0, gravity=(0.0, -9.81), hydrostatic_consistency: bool = True,
-                 wall_wet_ratio: float = 0.0, wall_wet: str = "fluid", dx: float = 0.0,
-                 free_surface: str = "density", divergence_threshold: float = 1.5,
-                 predictor_fraction: float = 1.0, surface_pressure: str = "zero"):
+    def __init__(self, particles, pair_capacity: int, *, h: float, mass: float, dx: float, rho0: float, gravity,
+                 divergence_threshold: float, kernel, pressure, surface, walls, time_step):
+        """kernel, pressure, surface, walls, time_step: those groups of the run's Numerics (Numerics.group);
+        divergence_threshold: the scene's (Scene.divergence_threshold, resolved for its dimension)."""
+        variant, eta_factor = kernel.variant, kernel.eta_factor
+        tol, max_iter = pressure.cg_tol, pressure.cg_max_iter
+        source, relaxation = pressure.source, pressure.density_relaxation
+        hydrostatic_consistency = pressure.hydrostatic_consistency
+        free_surface, free_surface_ratio = surface.free_surface, surface.free_surface_ratio
+        free_surface_sure_ratio, surface_pressure = surface.free_surface_sure_ratio, surface.surface_pressure
+        wall_rows, wall_wet, wall_wet_ratio = walls.wall_rows, walls.wall_wet, walls.wall_wet_ratio
+        predictor_fraction = PREDICTOR_FRACTION[time_step.predictor]
         self.pt = particles
         self.dim = particles.dim
         self.h_inv = 1.0 / h

@@ -327,6 +327,57 @@ def _field_default(name: str):
     return next(f.default for f in fields(Numerics) if f.name == name)
 
 
+# Numerics' fields by the part of the step that reads them; every field but `preset` is in exactly one group
+# (tests/test_scene.py holds that). The storage stays flat, so the flat keywords of scenes, the CLI and run files
+# are the fields themselves.
+NUMERICS_GROUPS = {
+    "kernel": ("variant", "h_factor", "eta_factor", "correction_cond_max"),
+    "time_step": ("courant", "force_factor", "dt_max", "predictor", "position_update"),
+    "pressure": ("source", "density_relaxation", "pressure_gradient", "hydrostatic_consistency", "cg_tol",
+                 "cg_max_iter", "cg_preconditioner", "pressure_guess", "isolated_water"),
+    "surface": ("free_surface", "free_surface_ratio", "free_surface_sure_ratio", "surface_pressure",
+                "divergence_threshold"),
+    "walls": ("wall_rows", "wall_wet", "wall_wet_ratio", "wall_contact", "plate_contact", "plate_top_contact"),
+    "stabilisers": ("shifting", "shifting_speed", "artificial_viscosity", "particle_contact"),
+    "memory": ("skin_factor", "neighbour_list", "max_particles", "max_neighbours", "pair_room", "mirror_room",
+               "headroom"),
+    "guards": ("dt_floor", "speed_limit", "pressure_bound", "spray_limit"),
+}
+
+
+class NumericsGroup:
+    """A read-only view of one group of a Numerics (Numerics.group): its fields as attributes."""
+
+    __slots__ = ("name", "_values")
+
+    def __init__(self, name: str, values: dict):
+        object.__setattr__(self, "name", name)
+        object.__setattr__(self, "_values", dict(values))
+
+    def __getattr__(self, field_name: str):
+        try:
+            return self._values[field_name]
+        except KeyError:
+            raise AttributeError(f"Numerics group {self.name!r} has no field {field_name!r}: it holds "
+                                 f"{', '.join(self._values)}") from None
+
+    def __setattr__(self, key, value):
+        raise AttributeError(f"Numerics group {self.name!r} is read-only: change a field with "
+                             f"dataclasses.replace(numerics, {key}=...)")
+
+    def __eq__(self, other):
+        return isinstance(other, NumericsGroup) and (self.name, self._values) == (other.name, other._values)
+
+    def __hash__(self):
+        return hash((self.name, tuple(self._values.items())))
+
+    def asdict(self) -> dict:
+        return dict(self._values)
+
+    def __repr__(self):
+        return f"Numerics.{self.name}(" + ", ".join(f"{k}={v!r}" for k, v in self._values.items()) + ")"
+
+
 @dataclass(frozen=True)
 class Numerics:
     """Every numerical choice of a run. The field defaults are the default preset's (taisph.presets,
@@ -415,6 +466,45 @@ class Numerics:
     #                                     candidate list, the pairs within 2h walked from the cells at r^n and at
     #                                     r* (less memory, a second cell walk)
     mirror_room: float = 2.0            # Scene.mirror: room for this times the first step's mirror ghosts
+
+    # -- the groups, each handed whole to the part that uses it (NUMERICS_GROUPS) ---------------------------
+    @property
+    def kernel(self) -> "NumericsGroup":
+        return self.group("kernel")
+
+    @property
+    def time_step(self) -> "NumericsGroup":
+        return self.group("time_step")
+
+    @property
+    def pressure(self) -> "NumericsGroup":
+        return self.group("pressure")
+
+    @property
+    def surface(self) -> "NumericsGroup":
+        return self.group("surface")
+
+    @property
+    def walls(self) -> "NumericsGroup":
+        return self.group("walls")
+
+    @property
+    def stabilisers(self) -> "NumericsGroup":
+        return self.group("stabilisers")
+
+    @property
+    def memory(self) -> "NumericsGroup":
+        return self.group("memory")
+
+    @property
+    def guards(self) -> "NumericsGroup":
+        return self.group("guards")
+
+    def group(self, name: str) -> "NumericsGroup":
+        """The fields of group `name` (NUMERICS_GROUPS) as a read-only view, `group.cg_tol` etc."""
+        if name not in NUMERICS_GROUPS:
+            raise ValueError(f"Numerics has no group {name!r}: the groups are {', '.join(NUMERICS_GROUPS)}")
+        return NumericsGroup(name, {f: getattr(self, f) for f in NUMERICS_GROUPS[name]})
 
     @property
     def support_layers(self) -> int:

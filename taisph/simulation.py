@@ -30,6 +30,7 @@ from .geometry import build_particles, neighbours_per_particle
 from .grid import CellGrid, PairList
 from .integrator import Integrator, time_step
 from .kinds import Kind
+from .methods import PREDICTOR_FRACTION
 from .mirror import Mirror, ghost_count
 from .kernels import SUPPORT
 from .multilevel import MultilevelPreconditioner
@@ -40,7 +41,6 @@ from .pressure import PressureSolver
 from .probes import ForceSampler, LineSampler, ProbeSampler, warn_probes
 from .scene import Scene
 
-PREDICTOR_FRACTION = {"full": 1.0, "half": 0.5, "none": 0.0}  # r* = r^n + fraction dt u* (Numerics.predictor)
 PAIR_MARGIN = 1.3  # pair capacity over the lattice neighbour count (room for compression and disorder)
 SAMPLE_MARGIN = 4.0  # sensors and force gauges: their kernel-sum weights over the pressure bound
 
@@ -153,18 +153,10 @@ class Simulation:
                              cond_max=num.correction_cond_max, nu=scene.material.nu,
                              nu_artificial=scene.nu_artificial, pressure_gradient=num.pressure_gradient,
                              rho0=scene.material.rho0, constant_density=num.source == "projection")
-        self.ppe = PressureSolver(pt, pair_cap, h=self.h, mass=data.mass, variant=num.variant,
-                                  eta_factor=num.eta_factor, free_surface_ratio=num.free_surface_ratio,
-                                  free_surface_sure_ratio=num.free_surface_sure_ratio,
-                                  tol=num.cg_tol, max_iter=num.cg_max_iter,
-                                  source=num.source, relaxation=num.density_relaxation,
-                                  wall_rows=num.wall_rows, rho0=scene.material.rho0, gravity=self.gravity,
-                                  hydrostatic_consistency=num.hydrostatic_consistency,
-                                  wall_wet_ratio=num.wall_wet_ratio,
-                                  wall_wet=num.wall_wet, dx=scene.dx, free_surface=num.free_surface,
-                                  divergence_threshold=scene.divergence_threshold,
-                                  predictor_fraction=PREDICTOR_FRACTION[num.predictor],
-                                  surface_pressure=num.surface_pressure)
+        self.ppe = PressureSolver(pt, pair_cap, h=self.h, mass=data.mass, dx=scene.dx, rho0=scene.material.rho0,
+                                  gravity=self.gravity, divergence_threshold=scene.divergence_threshold,
+                                  kernel=num.kernel, pressure=num.pressure, surface=num.surface, walls=num.walls,
+                                  time_step=num.time_step)
         if num.cg_preconditioner == "multilevel":
             self.ppe.multilevel = MultilevelPreconditioner(self.ppe, self.grid)
         # scratch of the particle contact rule (its Jacobi pass), allocated only where the rule is on

@@ -166,3 +166,22 @@ def test_the_sure_ratio_of_density_open_may_not_exceed_the_density_ratio():
     with pytest.raises(ValueError, match="free_surface_sure_ratio=0.995 must not exceed free_surface_ratio=0.99"):
         scenes.hydrostatic(free_surface="density_open", free_surface_sure_ratio=0.995)
     assert scenes.hydrostatic(free_surface="density_open").numerics.free_surface_sure_ratio == 0.9
+
+
+def test_every_numerics_field_but_the_preset_is_in_exactly_one_group():
+    from dataclasses import fields as dc_fields
+    from taisph.scene import NUMERICS_GROUPS
+    grouped = [f for members in NUMERICS_GROUPS.values() for f in members]
+    assert len(grouped) == len(set(grouped))
+    assert set(grouped) == {f.name for f in dc_fields(Numerics)} - {"preset"}
+    n = Numerics.from_preset("zheng2014", cg_tol=1e-8)
+    for name, members in NUMERICS_GROUPS.items():
+        g = getattr(n, name)
+        assert g == n.group(name) and g.asdict() == {f: getattr(n, f) for f in members}
+    assert n.pressure.cg_tol == 1e-8 and n.pressure.source == "density"
+    with pytest.raises(AttributeError, match="read-only"):
+        n.pressure.cg_tol = 1.0
+    with pytest.raises(AttributeError, match="holds"):
+        n.pressure.courant
+    with pytest.raises(ValueError, match="the groups are"):
+        n.group("solver")
