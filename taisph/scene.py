@@ -467,39 +467,8 @@ class Numerics:
     #                                     r* (less memory, a second cell walk)
     mirror_room: float = 2.0            # Scene.mirror: room for this times the first step's mirror ghosts
 
-    # -- the groups, each handed whole to the part that uses it (NUMERICS_GROUPS) ---------------------------
-    @property
-    def kernel(self) -> "NumericsGroup":
-        return self.group("kernel")
-
-    @property
-    def time_step(self) -> "NumericsGroup":
-        return self.group("time_step")
-
-    @property
-    def pressure(self) -> "NumericsGroup":
-        return self.group("pressure")
-
-    @property
-    def surface(self) -> "NumericsGroup":
-        return self.group("surface")
-
-    @property
-    def walls(self) -> "NumericsGroup":
-        return self.group("walls")
-
-    @property
-    def stabilisers(self) -> "NumericsGroup":
-        return self.group("stabilisers")
-
-    @property
-    def memory(self) -> "NumericsGroup":
-        return self.group("memory")
-
-    @property
-    def guards(self) -> "NumericsGroup":
-        return self.group("guards")
-
+    # -- the groups (NUMERICS_GROUPS), each handed whole to the part that uses it: numerics.pressure, ... are
+    # properties set after the class, one per group
     def group(self, name: str) -> "NumericsGroup":
         """The fields of group `name` (NUMERICS_GROUPS) as a read-only view, `group.cg_tol` etc."""
         if name not in NUMERICS_GROUPS:
@@ -605,6 +574,12 @@ class Numerics:
             raise ValueError(f"Numerics.max_particles={self.max_particles} must be a positive integer")
         if self.max_neighbours is not None and not (8 <= self.max_neighbours <= 1000):
             raise ValueError(f"Numerics.max_neighbours={self.max_neighbours} must be in [8, 1000] or None")
+
+
+for _group in NUMERICS_GROUPS:
+    setattr(Numerics, _group, property(lambda self, _g=_group: self.group(_g),
+                                       doc=f"The {_group} group of fields (NUMERICS_GROUPS[{_group!r}])."))
+del _group
 
 
 @dataclass(frozen=True)
