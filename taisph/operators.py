@@ -15,9 +15,12 @@ from .kinds import Kind
 
 @ti.data_oriented
 class Operators:
-    def __init__(self, particles, *, h: float, mass: float, variant: str, eta_factor: float,
-                 cond_max: float, nu: float, pressure_gradient: str = "hybrid", rho0: float = 1000.0,
-                 nu_artificial: float = 0.0, constant_density: bool = False):
+    def __init__(self, particles, *, h: float, mass: float, nu: float, kernel, pressure, rho0: float = 1000.0,
+                 nu_artificial: float = 0.0):
+        """kernel, pressure: those groups of the run's Numerics (Numerics.group); nu, nu_artificial: the water's
+        and the scene's artificial kinematic viscosity (m^2/s)."""
+        variant, eta_factor, cond_max = kernel.variant, kernel.eta_factor, kernel.correction_cond_max
+        pressure_gradient, constant_density = pressure.pressure_gradient, pressure.source == "projection"
         self.pt = particles
         self.dim = particles.dim
         self.h = float(h)

@@ -149,10 +149,8 @@ class Simulation:
         cand_cap, pair_cap = self._pair_capacities()
         self.pairs = PairList(pt, pair_cap, self.grid.scan, "pair")
         self.candidates = self.pairs if self.direct else PairList(pt, cand_cap, self.grid.scan, "candidate")
-        self.ops = Operators(pt, h=self.h, mass=data.mass, variant=num.variant, eta_factor=num.eta_factor,
-                             cond_max=num.correction_cond_max, nu=scene.material.nu,
-                             nu_artificial=scene.nu_artificial, pressure_gradient=num.pressure_gradient,
-                             rho0=scene.material.rho0, constant_density=num.source == "projection")
+        self.ops = Operators(pt, h=self.h, mass=data.mass, nu=scene.material.nu, nu_artificial=scene.nu_artificial,
+                             rho0=scene.material.rho0, kernel=num.kernel, pressure=num.pressure)
         self.ppe = PressureSolver(pt, pair_cap, h=self.h, mass=data.mass, dx=scene.dx, rho0=scene.material.rho0,
                                   gravity=self.gravity, divergence_threshold=scene.divergence_threshold,
                                   kernel=num.kernel, pressure=num.pressure, surface=num.surface, walls=num.walls,

@@ -6,13 +6,21 @@ import taichi as ti
 
 from taisph.kinds import Kind
 from taisph.operators import Operators
+from taisph.scene import Numerics
 
 from util import lattice, particle_set
 
 
+def operators(pt, h, mass, variant="corrected", nu=0.0, nu_artificial=0.0):
+    """Operators with the default numerics but the summation density in the pressure force (source "density")."""
+    num = Numerics(variant=variant, source="density")
+    return Operators(pt, h=h, mass=mass, nu=nu, nu_artificial=nu_artificial, kernel=num.kernel,
+                     pressure=num.pressure)
+
+
 def gradient_of_linear_field(x, variant, dx=0.1):
     pt, grid, pairs, data, h = particle_set(x, dx=dx)
-    ops = Operators(pt, h=h, mass=data.mass, variant=variant, eta_factor=0.1, cond_max=50.0, nu=0.0)
+    ops = operators(pt, h, data.mass, variant)
     ops.density(pairs, pt.rho_n)
     pt.unknown.fill(1)
     ops.correction(pairs)
@@ -63,7 +71,7 @@ def test_correction_falls_back_to_identity_where_neighbours_do_not_span_the_plan
     pair = np.array([[5.0, 5.0], [5.0 + dx, 5.0]])  # two lone particles: their matrix has rank 1
     x = np.concatenate([block, pair])
     pt, grid, pairs, data, h = particle_set(x, dx=dx)
-    ops = Operators(pt, h=h, mass=data.mass, variant="corrected", eta_factor=0.1, cond_max=50.0, nu=0.0)
+    ops = operators(pt, h, data.mass)
     ops.density(pairs, pt.rho_n)
     pt.unknown.fill(1)
     ops.correction(pairs)
@@ -88,8 +96,7 @@ def test_artificial_viscosity_acts_between_fluid_particles_only():
     def acc(nu, nu_art):
         pt, grid, pairs, data, h = particle_set(x, kind=kind, dx=dx)
         pt.set_by_pid("v", v)
-        ops = Operators(pt, h=h, mass=data.mass, variant="standard", eta_factor=0.1, cond_max=50.0, nu=nu,
-                        nu_artificial=nu_art)
+        ops = operators(pt, h, data.mass, "standard", nu=nu, nu_artificial=nu_art)
         ops.density(pairs, pt.rho)
         ops.viscous_acceleration(pairs)
         a = np.empty_like(x)
@@ -117,7 +124,7 @@ def test_particle_contact_stops_a_close_pair_approaching_and_keeps_momentum():
     x = np.array([[0.0, 0.0], [0.03, 0.0], [1.0, 1.0], [0.5, 0.5], [0.53, 0.5]])
     v = np.array([[0.5, 0.0], [-0.5, 0.0], [0.3, 0.2], [-0.5, 0.0], [0.5, 0.0]])
     pt, grid, pairs, data, h = particle_set(x, dx=dx)
-    ops = Operators(pt, h=h, mass=data.mass, variant="corrected", eta_factor=0.1, cond_max=50.0, nu=0.0)
+    ops = operators(pt, h, data.mass)
     pt.set_by_pid("v", v)
     pt.acc.fill(0.0)
     du = ti.Vector.field(2, float, pt.capacity)
@@ -153,7 +160,7 @@ def test_wall_contact_is_order_free_at_a_corner_and_plates_have_their_own_margin
     for order in ([0, 1, 2], [2, 1, 0]):
         kind = np.array([Kind.FLUID, *kinds], np.int8)[order]
         pt, grid, pairs, data, h = particle_set(x[order], kind=kind, dx=dx, face=face[order])
-        ops = Operators(pt, h=h, mass=data.mass, variant="corrected", eta_factor=0.1, cond_max=50.0, nu=0.0)
+        ops = operators(pt, h, data.mass)
         pt.set_by_pid("v", v[order])
         pt.acc.fill(0.0)
         held = ops.wall_contact(pairs, dt, margin, 0.0, 0.0)
@@ -182,7 +189,7 @@ def test_plate_underside_and_top_faces_have_their_own_margins(normal, underside)
     v = np.array([-2.0 * n, zero])
     for bottom, top in ((margin, 0.0), (0.0, margin)):
         pt, grid, pairs, data, h = particle_set(x, kind=[Kind.FLUID, Kind.PLATE], dx=dx, face=face)
-        ops = Operators(pt, h=h, mass=data.mass, variant="corrected", eta_factor=0.1, cond_max=50.0, nu=0.0)
+        ops = operators(pt, h, data.mass)
         pt.set_by_pid("v", v)
         pt.acc.fill(0.0)
         held = ops.wall_contact(pairs, dt, 0.0, bottom, top)
@@ -191,7 +198,7 @@ def test_plate_underside_and_top_faces_have_their_own_margins(normal, underside)
         assert held == int(acts)
         np.testing.assert_allclose(u, -1.0 * n if acts else v[0], atol=1e-12)
     pt, grid, pairs, data, h = particle_set(-x, kind=[Kind.FLUID, Kind.PLATE], dx=dx, face=face)
-    ops = Operators(pt, h=h, mass=data.mass, variant="corrected", eta_factor=0.1, cond_max=50.0, nu=0.0)
+    ops = operators(pt, h, data.mass)
     pt.set_by_pid("v", v)
     pt.acc.fill(0.0)
     assert ops.wall_contact(pairs, dt, 0.0, margin, margin) == 0
