@@ -116,7 +116,10 @@ def main(argv=None):
     ap.add_argument("--T", type=float, default=3.5, help="end time in t sqrt(g/H)")
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--arch", choices=("auto", "cpu", "cuda"), default="auto")
+    ap.add_argument("--smoke", action="store_true", help="a few steps at a coarse spacing: checks that the demo runs end to end (its figures mean nothing)")
     a = ap.parse_args(argv)
+    if a.smoke:
+        a.n, a.T = 10, 0.3
     taisph.init(arch=a.arch, threads=a.threads)
     refs = reference()
     print("reference (De Courcy et al. 2024, H/dx = 400):")

@@ -24,7 +24,10 @@ def main(argv=None):
     ap.add_argument("--variant", choices=tuple(taisph.VARIANTS), default="corrected")
     ap.add_argument("--arch", choices=("auto", "cpu", "cuda"), default="auto")
     ap.add_argument("--out", default="runs/hydrostatic", help="output directory")
+    ap.add_argument("--smoke", action="store_true", help="a few steps at a coarse spacing: checks that the demo runs end to end (its figures mean nothing)")
     a = ap.parse_args(argv)
+    if a.smoke:
+        a.dx, a.t_end = 0.1, 0.05
     taisph.init(arch=a.arch)
     kw = dict(length=0.16, width=0.16) if a.dim == 3 else {}
     scene = scenes.hydrostatic(dim=a.dim, dx=a.dx, t_end=a.t_end, variant=a.variant, **kw)

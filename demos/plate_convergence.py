@@ -51,7 +51,13 @@ def parse(argv=None):
     ap.add_argument("--arch", default="auto", choices=("auto", "cpu", "cuda"))
     ap.add_argument("--runs", nargs="+", default=None, help="tabulate these plate_impact run files instead")
     ap.add_argument("--out", default="runs/plate_convergence", help="output directory")
+    ap.add_argument("--smoke", action="store_true", help="one plate_impact.py --smoke run, tabulated twice: checks "
+                                                         "that the demo runs and tabulates end to end")
     a = ap.parse_args(argv)
+    if a.smoke:
+        if a.runs or a.dx:
+            ap.error("--smoke makes its own run: give no --runs or --dx")
+        return a, ap
     if a.runs and a.dx:
         ap.error("--runs and --dx exclude each other: tabulate files already made, or make new ones")
     if a.runs:
@@ -76,9 +82,10 @@ def parse(argv=None):
 
 
 def make_run(a, dx: float, out: pathlib.Path) -> pathlib.Path:
-    """One corrected run at dx through demos/plate_impact.py; its run file."""
-    d = out / f"dx{dx:.4f}"
-    cmd = [sys.executable, str(HERE / "plate_impact.py"), "--dx", repr(dx), "--t-end", repr(a.t_end),
+    """One corrected run at dx through demos/plate_impact.py (dx None: its --smoke run); its run file."""
+    d = out / ("smoke" if dx is None else f"dx{dx:.4f}")
+    size = ["--smoke"] if dx is None else ["--dx", repr(dx), "--t-end", repr(a.t_end)]
+    cmd = [sys.executable, str(HERE / "plate_impact.py"), *size,
            "--variants", "corrected", "--no-render", "--preconditioner", a.preconditioner, "--arch", a.arch,
            "--out", str(d)] + (["--threads", str(a.threads)] if a.threads else [])
     print(" ".join(cmd), flush=True)
@@ -252,7 +259,10 @@ def main(argv=None):
     a, ap = parse(argv)
     out = pathlib.Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    paths = [pathlib.Path(r) for r in a.runs] if a.runs else [make_run(a, dx, out) for dx in a.dx]
+    if a.smoke:
+        paths = [make_run(a, None, out)] * 2
+    else:
+        paths = [pathlib.Path(r) for r in a.runs] if a.runs else [make_run(a, dx, out) for dx in a.dx]
     rows = sorted((row_of(p) for p in paths), key=lambda r: -r["dx"])
     pairs = changes(rows)
     verdict = verdicts(pairs, rows)

@@ -68,7 +68,12 @@ def parse(argv=None):
     ap.add_argument("--arch", default="auto", choices=("auto", "cpu", "cuda"))
     ap.add_argument("--out", default="runs/plate_impact", help="output directory")
     ap.add_argument("--no-render", action="store_true", help="skip the pyvista renders")
+    ap.add_argument("--smoke", action="store_true", help="--quick for 0.1 s: checks that the demo runs end to end "
+                                                         "and writes every output (its figures mean nothing)")
     a = ap.parse_args(argv)
+    if a.smoke:
+        a.quick = True
+        a.t_end = 0.1 if a.t_end is None else a.t_end
     if a.quick and a.paper:
         ap.error("--quick and --paper exclude each other")
     if a.threads is not None and a.threads < 1:
@@ -229,15 +234,17 @@ def renders(out, path, run, summary, scene):
     from taisph.render import render_snapshot
     T = summary["T"]
     start = impact_times(run, summary)
-    note = "onset at the leading edge"
+    note, span = "onset at the leading edge", T
     if start is None:
-        start, note = run.t[-1] - T, "no impact onset in the dense snapshots: the last period instead"
+        span = min(T, run.t[-1] - run.t[0])
+        start, note = run.t[-1] - span, ("no impact onset in the dense snapshots: the last period instead"
+                                         if span == T else "a run shorter than a period: its whole span instead")
     plate = scene.solids[0]
     y_c = plate.lo[1] if summary["half_width"] else 0.5 * (plate.lo[1] + plate.hi[1])
     region = ((plate.lo[0] - 1.2, scene.tank.lo[1], 0.3), (plate.hi[0] + 0.6, scene.tank.hi[1], scene.tank.hi[2]))
     files = []
     for frac in (0.2, 0.5, 0.8):
-        files += render_snapshot(path, time=start + frac * T, out_dir=out / "renders", section_y=y_c,
+        files += render_snapshot(path, time=start + frac * span, out_dir=out / "renders", section_y=y_c,
                                  region=region, tag=f"{frac:.1f}T", window_size=(1000, 600))
     return files, dict(impact_start=float(start), how=note)
 

@@ -53,7 +53,11 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=None, help="CPU threads per run (default: every core)")
     ap.add_argument("--chart-only", action="store_true", help="redraw the charts and summary from DIR/sweep.csv")
     ap.add_argument("--append", action="store_true", help="add these runs to the rows already in DIR/sweep.csv")
+    ap.add_argument("--smoke", action="store_true", help="one coarse still-water run of the default variant: checks "
+                                                         "that the sweep runs and charts end to end")
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.quick, args.cases, args.variants = True, args.cases or ["hydrostatic"], args.variants or ["corrected"]
     out = pathlib.Path(args.out)
     if args.chart_only:
         rows = S.read_csv(out / "sweep.csv")
@@ -62,6 +66,8 @@ def main(argv=None):
             sys.exit(f"error: the Martin & Moyce reference {MM} is missing (it ships with the repository's tests)")
         ref = np.genfromtxt(MM, delimiter=",", skip_header=1)
         res = S.QUICK_RESOLUTIONS if args.quick else S.RESOLUTIONS
+        if args.smoke:
+            res = {c: r[:1] for c, r in res.items()}
         cases = args.cases or [c for c in S.RESOLUTIONS if res[c]]
         variants = args.variants or (S.QUICK_VARIANTS if args.quick else tuple(S.VARIANTS))
         rows = S.sweep(out, cases=cases, variants=variants, resolutions=res, threads=args.threads,

@@ -37,7 +37,8 @@ def _plain(r: dict) -> dict:
 
 
 def study_still(out, quick):
-    kw = dict(dx=0.05, t_end=3.0, snapshot_every=0.5) if quick else dict(dx=0.02, t_end=30.0)
+    kw = dict(dx=0.1, t_end=0.2, snapshot_every=0.1) if quick == "smoke" else \
+        dict(dx=0.05, t_end=3.0, snapshot_every=0.5) if quick else dict(dx=0.02, t_end=30.0)
     rows = [S.still_water(out, variant=v, **kw) for v in ("corrected", "standard")]
     rows.append(S.still_water(out, variant="corrected", artificial_viscosity=0.0, tag="_av0", **kw)
                 | {"tag": "no artificial viscosity"})
@@ -165,7 +166,11 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="coarse and short: minutes, a smoke test of the suite")
     ap.add_argument("--studies", default=",".join(STUDIES), help=f"comma-separated, of {', '.join(STUDIES)}")
     ap.add_argument("--arch", choices=("auto", "cpu", "cuda"), default="auto")
+    ap.add_argument("--smoke", action="store_true", help="the still-water study for 0.2 s at dx = 0.1 m: checks "
+                                                         "that the suite runs and charts end to end")
     a = ap.parse_args(argv)
+    if a.smoke:
+        a.quick, a.studies = "smoke", "still"
     names = [s for s in a.studies.split(",") if s]
     unknown = [s for s in names if s not in STUDIES]
     if unknown:

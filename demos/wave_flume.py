@@ -38,7 +38,7 @@ STUDIES = {
 }
 
 
-def run_one(kw, out: pathlib.Path, progress: bool):
+def run_one(kw, out: pathlib.Path, progress: bool, analyse: bool = True):
     scene = scenes.wave_flume(**kw)
     out.mkdir(parents=True, exist_ok=True)
     sim = taisph.Simulation(scene)
@@ -47,6 +47,9 @@ def run_one(kw, out: pathlib.Path, progress: bool):
     t0 = time.perf_counter()
     sim.run(out=out / "run.h5", progress=progress)
     wall = time.perf_counter() - t0
+    if not analyse:   # --smoke: too short for a wave
+        print(f"  {sim.step_count} steps in {wall:.1f} s -> {out / 'run.h5'}", flush=True)
+        return {}
     s = flume_summary(taisph.read_run(out / "run.h5"))
     s.update(wall_s=wall, particles=sim.n, fluid_particles=sim.data.n_fluid, steps=sim.step_count,
              tank_length=scene.tank.size[0], absorber="slope" if scene.slope is not None else "damping")
@@ -93,12 +96,15 @@ def main(argv=None):
     ap.add_argument("--t-end", type=float, default=14.0, help="simulated time (s)")
     ap.add_argument("--arch", choices=("auto", "cpu", "cuda"), default="auto")
     ap.add_argument("--out", default=None, help="output directory")
+    ap.add_argument("--smoke", action="store_true", help="a few steps at a coarse spacing: checks that the demo runs end to end (its figures mean nothing); no wave analysis)")
     a = ap.parse_args(argv)
+    if a.smoke:
+        a.dx, a.t_end = 0.05, 0.1
     taisph.init(arch=a.arch)
     base = dict(dim=a.dim, dx=a.dx, absorber=a.absorber, working_length=a.working_length,
                 damping_length=a.damping_length, t_end=a.t_end)
     if a.study is None:
-        run_one(base, pathlib.Path(a.out or "runs/wave_flume"), progress=True)
+        run_one(base, pathlib.Path(a.out or "runs/wave_flume"), progress=True, analyse=not a.smoke)
         return 0
     out = pathlib.Path(a.out or f"runs/flume_{a.study}")
     rows = []

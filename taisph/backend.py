@@ -121,7 +121,7 @@ def init(arch: str = "auto", fp64: bool | None = None, *, threads: int | None = 
 def reset():
     """End the Taichi runtime (ti.reset) so that `init` may start a fresh one in the same process. Every field,
     and so every Simulation, made before is invalid afterwards. For workers that run many small independent
-    scenes in one process (tests/fuzz_guards_worker.py): a fresh runtime makes its fields in the same order as
+    scenes in one process (tests/unit/fuzz_guards_worker.py): a fresh runtime makes its fields in the same order as
     the first, so Taichi's kernel cache serves their kernels."""
     global _current
     if _current is not None:

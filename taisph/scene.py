@@ -328,7 +328,7 @@ def _field_default(name: str):
 
 
 # Numerics' fields by the part of the step that reads them; every field but `preset` is in exactly one group
-# (tests/test_scene.py holds that). The storage stays flat, so the flat keywords of scenes, the CLI and run files
+# (tests/unit/test_scene.py holds that). The storage stays flat, so the flat keywords of scenes, the CLI and run files
 # are the fields themselves.
 NUMERICS_GROUPS = {
     "kernel": ("variant", "h_factor", "eta_factor", "correction_cond_max"),
@@ -490,7 +490,7 @@ class Numerics:
 
     def __post_init__(self):
         if self.preset != CUSTOM_PRESET:
-            # the field defaults are the default preset's (tests/test_presets.py holds them so): a label whose
+            # the field defaults are the default preset's (tests/unit/test_presets.py holds them so): a label whose
             # preset differs from them while every such field still holds its default was not applied
             named = _preset(self.preset)   # refuses an unknown name
             differ = [k for k, v in named.settings.items() if _field_default(k) != v]

@@ -2,7 +2,7 @@
 kinetic energy, the water's volume, and a geometric free-surface reference to score free-surface detectors.
 
 They work on any snapshot of a run file (`read_snapshot`) or on `Simulation.state_by_pid()`, so a stability
-study can be re-analysed without re-running it. Used by `demos/stability.py` and `tests/test_stability.py`.
+study can be re-analysed without re-running it. Used by `demos/stability.py` and `tests/validation/test_stability.py`.
 """
 from __future__ import annotations
 
@@ -147,7 +147,7 @@ def score_detector(flagged: np.ndarray, reference: np.ndarray) -> DetectorScore:
                          float(reference.mean()) if len(reference) else 0.0)
 
 
-# -- studies: runs that find where a method fails (demos/stability.py, tests/test_stability.py) ------------------
+# -- studies: runs that find where a method fails (demos/stability.py, tests/validation/test_stability.py) ------------------
 def _run_recorded(scene, path, *, snapshot_every: float | None = None, snapshot_times=()):
     """Run `scene` to its end with a run file at `path`; a SimulationError ends the run early and is recorded,
     not raised. Returns (Run, the error's one-line description or '', wall seconds, steps)."""

@@ -8,7 +8,7 @@ Scenes and their errors (2D, what the scene is for):
 - `hydrostatic`: still water 0.8 m deep for 2 s; the RMS over the water of p - rho g (d - z), in rho g d, at the
   end.
 - `dam_break`: the 2D column a = 0.146 m to T = t sqrt(2g/a) = 3.1; the RMS relative surge-front error against
-  Martin & Moyce (1952, n^2 = 2) over 1 <= T <= 3, after the 0.2 gate shift of tests/test_dam_break.py.
+  Martin & Moyce (1952, n^2 = 2) over 1 <= T <= 3, after the 0.2 gate shift of tests/validation/test_dam_break.py.
 - `wave_flume`: the paper's wave (H = 0.125 m, T = 1.4 s, d = 0.8 m) for 14 s; |H1 / H - 1| one wavelength
   from the paddle (taisph.waves.flume_summary).
 

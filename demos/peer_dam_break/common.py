@@ -21,7 +21,16 @@ def base_parser(doc: str, out_default: str) -> argparse.ArgumentParser:
     p.add_argument("--out", default=out_default, help="results JSON")
     p.add_argument("--ref", default=None, help="reference CSV (T,Z with a header row); default: Martin & Moyce")
     p.add_argument("--shift", type=float, default=0.2, help="gate shift in T for the shifted error")
+    p.add_argument("--smoke", action="store_true", help="a/dx = 8 for 0.02 s: checks that the driver runs and "
+                                                        "writes its results end to end (its figures mean nothing)")
     return p
+
+
+def finish(args):
+    """The parsed arguments, with --smoke's size in place of --n and --t-end."""
+    if args.smoke:
+        args.n, args.t_end = 8, 0.02
+    return args
 
 
 def front_errors(np, T, Z, ref, shift, lo=1.0, hi=3.0):

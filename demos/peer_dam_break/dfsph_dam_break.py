@@ -27,7 +27,7 @@ import sys
 import tempfile
 import time
 
-from common import G, MM, base_parser, front_errors, loop_total, surge_front, write_results
+from common import G, MM, base_parser, finish, front_errors, loop_total, surge_front, write_results
 
 GLDISPATCH = "/usr/lib/x86_64-linux-gnu/libGLdispatch.so.0"
 DATA = os.path.join(os.path.dirname(sys.executable), "data")
@@ -36,7 +36,7 @@ def parse():
     p = base_parser(__doc__, 'dfsph.json')
     p.add_argument("--gap", type=float, default=3.0, help="gap between column faces and walls (particle radii)")
     p.add_argument("--workdir", default=None, help="where the scene file and output go (default: a temp dir)")
-    return p.parse_args()
+    return finish(p.parse_args())
 
 
 def reexec_with_env(threads):

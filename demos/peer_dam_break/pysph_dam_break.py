@@ -25,7 +25,7 @@ import sys
 import tempfile
 import time
 
-from common import G, MM, base_parser, front_errors, loop_total, surge_front, write_results
+from common import G, MM, base_parser, finish, front_errors, loop_total, surge_front, write_results
 
 
 def parse():
@@ -33,7 +33,7 @@ def parse():
     p.add_argument("--scheme", choices=("sisph", "wcsph"), default="sisph", help="PySPH scheme (default sisph)")
     p.add_argument("--workdir", default=None, help="PySPH's output directory (default: a temp dir)")
     p.set_defaults(n=50, a=1.0, t_end=3.0 / math.sqrt(2 * G / 1.0))
-    args = p.parse_args()
+    args = finish(p.parse_args())
     if args.a != 1.0:
         p.error(f"--a {args.a}: PySPH's dam_break_2d example is built for a = 1 m (tank 4 m x 4 m); use --a 1.0")
     if args.n < 4:

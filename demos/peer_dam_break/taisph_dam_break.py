@@ -19,7 +19,7 @@ import resource
 import sys
 import time
 
-from common import G, MM, base_parser, front_errors, loop_total, write_results
+from common import G, MM, base_parser, finish, front_errors, loop_total, write_results
 
 def parse():
     p = base_parser(__doc__, 'taisph.json')
@@ -29,7 +29,7 @@ def parse():
                    help="Numerics.cg_preconditioner (default jacobi, taisph's default)")
     p.add_argument("--cg-tol", type=float, default=1e-6, help="Numerics.cg_tol (default 1e-6, taisph's default)")
     p.add_argument("--dim", type=int, choices=(2, 3), default=3, help="2 or 3 (default 3)")
-    return p.parse_args()
+    return finish(p.parse_args())
 
 
 

@@ -20,7 +20,7 @@ import sys
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent / "demos"))
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2] / "demos"))
 import dam_break_wall as demo  # noqa: E402
 
 # the scan confirms every Eq. 20 candidate (free_surface_sure_ratio = 0), the configuration of docs/stability.md's

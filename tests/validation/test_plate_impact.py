@@ -13,7 +13,7 @@ from taisph.geometry import build_particles
 from taisph.kinds import Kind
 from taisph.probes import _wall_sets
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def quiet(**kw):
@@ -174,10 +174,11 @@ def test_a_dry_plate_over_still_water_reads_zero_only_with_contact_walls(wall_we
         assert read["s13"] < -100.0
 
 
-@pytest.mark.parametrize("variant", ["corrected", pytest.param("standard", marks=pytest.mark.xfail(
+@pytest.mark.parametrize("variant", ["corrected", pytest.param("standard", marks=[pytest.mark.slow(seconds=20),
+    pytest.mark.xfail(
     strict=True, raises=AssertionError, reason="standard ISPH (the plain kernel gradient) does not hold the water "
     "under the plate still: its sensors read 14.7 kPa (projection) and 654 Pa (density_source) within 1 s at "
-    "dx = 0.1 m, the still-water instability of tests/test_hydrostatic.py"))])
+    "dx = 0.1 m, the still-water instability of tests/validation/test_hydrostatic.py")])])
 @pytest.mark.parametrize("preset", ["projection", "density_source"])
 def test_a_dry_plate_reads_nothing_before_the_first_wave_can_reach_it(preset, variant):
     """Issue 25's dry plate: until the paddle's first motion can have reached the plate (3 m out, at most

@@ -29,7 +29,7 @@ from taisph.simulation import Simulation
 A, G = 0.146, 9.81
 TS = math.sqrt(2 * G / A)  # T = t * TS
 DT_GATE = 0.2
-DATA = pathlib.Path(__file__).parent / "data"
+DATA = pathlib.Path(__file__).resolve().parents[1] / "data"
 
 
 def reference(name):

@@ -11,7 +11,7 @@ import pytest
 from taisph import methods
 from taisph.scene import CHOICES, VARIANTS, Numerics, departures_table
 
-README = pathlib.Path(__file__).resolve().parents[1] / "README.md"
+README = pathlib.Path(__file__).resolve().parents[2] / "README.md"
 
 
 def test_every_registry_is_a_numerics_field_whose_default_is_an_entry():

@@ -189,7 +189,7 @@ def test_the_suite_demo_runs_quick_and_draws_every_chart(tmp_path):
     import pathlib
     import subprocess
     import sys
-    demo = pathlib.Path(__file__).parents[1] / "demos" / "stability.py"
+    demo = pathlib.Path(__file__).resolve().parents[2] / "demos" / "stability.py"
     r = subprocess.run([sys.executable, str(demo), "--quick", "--out", str(tmp_path), "--arch", "cpu"],
                        capture_output=True, text=True, timeout=1200)
     assert r.returncode == 0, r.stderr[-2000:]
@@ -223,6 +223,7 @@ def test_divergence_of_position_is_the_dimension_in_the_bulk_and_low_at_the_surf
     assert (unknown[fluid & (z < 0.33)] == 1).all()
 
 
+@pytest.mark.slow(seconds=30)   # moved out of the default suite (issue 26: at most 5 minutes)
 def test_the_full_step_predictor_damps_a_standing_wave_and_the_half_step_predictor_does_not():
     """A linear standing wave (2D, 2.88 m x 0.8 m, antinode 62.5 mm, dx = 0.08 m, 3 periods, no artificial
     viscosity). Solving the pressure at r* = r^n + dt u* (the paper's predictor, Numerics.predictor = "full")
@@ -260,6 +261,7 @@ def test_geometric_free_surface_detector_marks_the_reference_surface_of_still_wa
     assert np.array_equal(unknown[fluid] == 0, ref)
 
 
+@pytest.mark.slow(seconds=15)   # moved out of the default suite (issue 26)
 def test_density_open_detector_keeps_a_density_dip_inside_the_water_an_unknown():
     """free_surface="density_open" (Eq. 20 confirmed by open space): a patch of still water dilated by up to 3 %
     (density down to 0.97 rho0, spacing under 1.1 dx: no open space) is Dirichlet p = 0 under Eq. 20
@@ -298,6 +300,7 @@ def test_density_open_detector_keeps_a_density_dip_inside_the_water_an_unknown()
     assert np.all(u_o[top] == 0)                            # the surface is still the surface
 
 
+@pytest.mark.slow(seconds=25)   # moved out of the default suite (issue 26)
 def test_density_open_keeps_the_surface_under_a_plate_whose_air_gap_the_scan_cannot_see():
     """The plate strip at rest (dx = 0.05 m: 37.5 mm of air, 1.75 dx between the top row's centres and the
     plate's, so every point of the open-space scan lies within 1 dx of a particle): the top row under the plate

@@ -1,13 +1,13 @@
-"""The worker of tests/test_fuzz_guards.py: runs the guard fuzz at one (threads, precision) in a process of its own.
+"""The worker of tests/unit/test_fuzz_guards.py: runs the guard fuzz at one (threads, precision) in a process of its own.
 
-    python tests/fuzz_guards_worker.py --threads 1 --precision f64 [--examples 6] [--steps 20] [--shrink]
-    python tests/fuzz_guards_worker.py --threads 2 --precision f32 --replay "Spec(...)"   # one example again
+    python tests/unit/fuzz_guards_worker.py --threads 1 --precision f64 [--examples 6] [--steps 20] [--shrink]
+    python tests/unit/fuzz_guards_worker.py --threads 2 --precision f32 --replay "Spec(...)"   # one example again
 
 Taichi is initialised once per process (taisph.backend), so each combination of CPU threads and floating-point
 precision needs its own. Exit status 0: every example either ran all its steps with finite, bounded values or
 stopped with a named taisph.errors.SimulationError; 1: at least one did not, each falsifying example printed
 (its cell geometry and the scene as JSON, which Scene.from_json reads back); 2: bad arguments.
-See tests/test_fuzz_guards.py for what is asserted and why.
+See tests/unit/test_fuzz_guards.py for what is asserted and why.
 
 Speed. Taichi compiles a kernel for the field shapes and the constants it sees, and keys its offline cache
 (TAISPH_KERNEL_CACHE) by them and by the order the fields were made in. So every scene here has the same tank,

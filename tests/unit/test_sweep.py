@@ -93,7 +93,7 @@ def test_f32_agrees_with_cpu_f64_on_still_water(tmp_path):
 def test_quick_sweep_writes_every_output(tmp_path):
     """`python demos/speed_vs_accuracy.py --quick` (about a minute): CSV, both charts and the summary, with the
     dam break's front error against Martin & Moyce under 10 %."""
-    demo = pathlib.Path(__file__).parents[1] / "demos" / "speed_vs_accuracy.py"
+    demo = pathlib.Path(__file__).resolve().parents[2] / "demos" / "speed_vs_accuracy.py"
     proc = subprocess.run([sys.executable, str(demo), "--quick", "--out", str(tmp_path)], capture_output=True,
                           text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-2000:]

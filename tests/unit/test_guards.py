@@ -247,6 +247,7 @@ def test_the_pressure_bound_is_checked_as_input():
         Numerics(pressure_bound=float("inf"))
 
 
+@pytest.mark.slow(seconds=25)   # 3D; the 2D cut-off tests stay in the default suite (issue 26)
 def test_a_cut_off_body_is_named_in_3d_and_with_a_mirror_plane():
     """The graph pass reads a mirror ghost's unknown as its source's: a sealed 3D box with the y = lo face a
     plane of symmetry is one cut-off body, as the whole box would be."""

@@ -11,7 +11,7 @@ from taisph.scenes import REFLECTION_SPACING as REFLECTION
 from taisph.waves import (LinearWave, PistonMotion, SeriesMotion, flap_height_to_stroke, madsen_second_order,
                           piston_height_to_stroke, ramp, wavenumber)
 
-DATA = pathlib.Path(__file__).parent / "data"
+DATA = pathlib.Path(__file__).resolve().parents[1] / "data"
 
 
 def table(name):

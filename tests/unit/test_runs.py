@@ -222,7 +222,7 @@ def test_cli_bad_input_is_a_one_line_error_before_any_compute(tmp_path):
 
 def test_hydrostatic_demo_runs_and_writes_its_run_file(tmp_path):
     import pathlib
-    demo = pathlib.Path(__file__).resolve().parents[1] / "demos" / "hydrostatic.py"
+    demo = pathlib.Path(__file__).resolve().parents[2] / "demos" / "hydrostatic.py"
     out = subprocess.run([sys.executable, str(demo), "--dx", "0.04", "--t-end", "0.2", "--arch", "cpu",
                           "--out", str(tmp_path / "demo")], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr

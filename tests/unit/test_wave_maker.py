@@ -1,6 +1,6 @@
 """The piston paddle as moving wall particles (issue 4, first part): its particles follow S(t) and U(t) of the
 wave-maker theory, it is declared and checked as part of a scene, and bad flumes are refused before any compute.
-The waves it makes are checked in tests/test_wave_flume.py."""
+The waves it makes are checked in tests/validation/test_wave_flume.py."""
 import numpy as np
 import pytest
 

@@ -4,7 +4,7 @@ sane numbers or stop with a named error. Never anything in between.
 The scenes are the ones where the pressure Poisson equation is at its weakest: water under a lid that touches
 its top (no free surface, so no p = 0 particle: a singular system), a lid over part of the surface, blobs of
 water in the air of a closed box or under the open top, tall narrow columns that collapse and break up, and
-water spilling off a ledge. Hypothesis draws their geometry on the 0.1 m lattice (tests/fuzz_guards_worker.py:
+water spilling off a ledge. Hypothesis draws their geometry on the 0.1 m lattice (tests/unit/fuzz_guards_worker.py:
 the families and why each scene has the same tank and particle count) and Numerics.isolated_water from
 {"error", "anchor"}. Each example is stepped one step at a time and must either
 
@@ -59,7 +59,14 @@ def run_worker(tmp_path, threads, precision, *args, timeout=900):
     return out.stdout
 
 
-@pytest.mark.parametrize("threads,precision", COMBINATIONS, ids=[f"{t}thread-{p}" for t, p in COMBINATIONS])
+# the default suite fuzzes one thread in f64 and two in f32 (both threadings, both precisions); the other two
+# combinations are slow (issue 26: a default suite of at most 5 minutes)
+DEFAULT_COMBINATIONS = [(1, "f64"), (2, "f32")]
+
+
+@pytest.mark.parametrize("threads,precision", [
+    (t, p) if (t, p) in DEFAULT_COMBINATIONS else pytest.param(t, p, marks=pytest.mark.slow(seconds=35))
+    for t, p in COMBINATIONS], ids=[f"{t}thread-{p}" for t, p in COMBINATIONS])
 def test_sealed_and_dripping_scenes_run_on_sanely_or_stop_with_a_named_error(tmp_path, threads, precision):
     run_worker(tmp_path, threads, precision, "--examples", "6")
 

@@ -1,7 +1,5 @@
-"""demos/plate_impact.py --quick end to end: every output exists and is sane (issue 5).
-
-Its own file, named to sort early: the suite gives each file to one worker (--dist loadfile), and this one
-test takes a few minutes, so it starts first instead of running on after the rest has finished."""
+"""demos/plate_impact.py --quick end to end: every output exists and is sane (issue 5). A slow test (a minute
+on 2 cores): the default suite runs every demo's --smoke (tests/demos/test_demos_smoke.py)."""
 import json
 import subprocess
 import sys
@@ -10,9 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
+@pytest.mark.slow(seconds=60)
 def test_quick_demo_writes_every_output(tmp_path):
     pytest.importorskip("matplotlib", reason="the demo's figures need matplotlib: pip install -e '.[render]'")
     out = tmp_path / "pi"
