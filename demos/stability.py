@@ -39,6 +39,8 @@ def _plain(r: dict) -> dict:
 def study_still(out, quick):
     kw = dict(dx=0.1, t_end=0.2, snapshot_every=0.1) if quick == "smoke" else \
         dict(dx=0.05, t_end=3.0, snapshot_every=0.5) if quick else dict(dx=0.02, t_end=30.0)
+    if quick == "smoke":   # one run: the study's path end to end
+        return [S.still_water(out, variant="corrected", **kw)]
     rows = [S.still_water(out, variant=v, **kw) for v in ("corrected", "standard")]
     rows.append(S.still_water(out, variant="corrected", artificial_viscosity=0.0, tag="_av0", **kw)
                 | {"tag": "no artificial viscosity"})
