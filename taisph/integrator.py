@@ -17,11 +17,12 @@ FINITE_LIMIT = 1e30  # a squared speed or position beyond this is treated as non
 
 @ti.data_oriented
 class Integrator:
-    def __init__(self, particles, gravity, position_update: str = "trapezoid"):
+    def __init__(self, particles, gravity, time_step):
+        """time_step: the time-step group of the run's Numerics (its position_update)."""
         self.pt = particles
         self.dim = particles.dim
         self.gravity = ti.Vector(list(gravity))
-        self.trapezoid = position_update == "trapezoid"
+        self.trapezoid = time_step.position_update == "trapezoid"
         self.bad = ti.field(ti.i32, shape=())     # 1 + index of a non-finite particle, 0 if none
         self.bad_in = ti.field(ti.i32, shape=())  # the same for the state a step started from
 

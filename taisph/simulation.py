@@ -159,7 +159,7 @@ class Simulation:
             self.ppe.multilevel = MultilevelPreconditioner(self.ppe, self.grid)
         # scratch of the particle contact rule (its Jacobi pass), allocated only where the rule is on
         self.contact_du = ti.Vector.field(dim, float, shape=pt.capacity) if num.particle_contact > 0 else None
-        self.integ = Integrator(pt, self.gravity, num.position_update)
+        self.integ = Integrator(pt, self.gravity, num.time_step)
         # source "projection": the density correction's displacement (PressureSolver.density_rhs)
         self.dr = ti.Vector.field(dim, float, shape=pt.capacity) if num.source == "projection" else None
         # sensors and forces are read where the formulation holds the density at rho0 (_sample_walls): at r*
@@ -424,7 +424,7 @@ class Simulation:
         of the domain (the grid, from below the bed to the top of the headroom), u_max the fastest fluid particle
         at t^n or after the predictor. A hydrostatic column is rho0 g Z at most and a stagnation pressure
         rho0 u^2 / 2; a solve's answer far beyond both is no pressure but the null space of a singular system
-        (the -2e16 Pa of cut-off water, issue 24) or an instability."""
+        (the -2e16 Pa of cut-off water, docs/stability.md) or an instability."""
         mat = self.scene.material
         z = float(self.grid.hi[-1] - self.grid.lo[-1])
         return self.scene.numerics.pressure_bound * mat.rho0 * (mat.g * z + u_max * u_max)

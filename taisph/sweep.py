@@ -1,4 +1,4 @@
-"""Speed against accuracy (issue 7): every method choice run at four resolutions on three scenes with a known
+"""Speed against accuracy: every method choice run at four resolutions on three scenes with a known
 answer, each measured for wall time, particle-steps per second, peak memory and error, written to a CSV and a
 log-log chart of error against wall time with the Pareto front marked.
 
@@ -58,7 +58,7 @@ VARIANTS = {
     "half predictor": {"predictor": "half"},   # the wave flume's (the other scenes default to "full")
     "surface p = 0": {"surface_pressure": "zero"},           # the paper's, every sweep scene's default
     "surface half spacing": {"surface_pressure": "half_spacing"},   # the projection's plate setting
-    "density source": {"preset": "density_source"},   # the whole formulation of before issue 25 (taisph.presets)
+    "density source": {"preset": "density_source"},   # the previous default formulation (taisph.presets)
     "zheng2014": {"preset": "zheng2014"},             # the paper's choices exactly
 }
 QUICK_VARIANTS = ("corrected", "f32")
