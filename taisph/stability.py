@@ -411,3 +411,33 @@ def step_jacobian(sim, dt: float, *, eps: float = 1e-7) -> dict:
     big = float(np.abs(lam).max())
     return dict(dt=dt, eigenvalues=lam, lambda_max=big, sigma=math.log(big) / dt,
                 growing=int(np.sum(np.abs(lam) > 1 + 1e-9)), jacobian=Jn, x=base["x"][fl])
+
+
+def gravity_mode_growth(*, dx: float = 0.08, length: float = 2.88, depth: float = 0.8, modes=(1, 2, 3, 4),
+                        dt: float | None = None, **numerics) -> dict:
+    """The linear growth of the free surface's gravity modes at rest, from the step's Jacobian (step_jacobian):
+    a closed 2D tank `length` x `depth` (m) of still water at `dx`, shifting off (its D ~ |u| has no derivative at
+    rest) and CG to 1e-12, `numerics` (Numerics fields) on top. For each mode m (wavenumber k = pi m / length,
+    omega = sqrt(g k tanh(k depth))) the eigenvalue whose rotation a step is nearest omega dt; returns its
+    frequency, growth rate sigma (1/s) and amplitude change a period exp(sigma T) - 1 (+: growth; water's
+    viscous decay is some 1e-5 a period), with the step and the number of growing eigenvalues. At rest the
+    free-surface classification does not change under the perturbation, so the map is smooth there."""
+    from . import scenes
+    from .simulation import Simulation
+
+    g = 9.81
+    kw = dict(dict(shifting=0.0, cg_tol=1e-12), **numerics)
+    scene = scenes.hydrostatic(dim=2, dx=dx, length=length, depth=depth, freeboard=0.3, t_end=1.0, **kw)
+    sim = Simulation(scene)
+    dt = sim.next_dt() if dt is None else float(dt)
+    r = step_jacobian(sim, dt)
+    lam = r["eigenvalues"]
+    sigma, theta = np.log(np.abs(lam)) / dt, np.angle(lam) / dt
+    out = {}
+    for m in modes:
+        k = math.pi * m / length
+        omega = math.sqrt(g * k * math.tanh(k * depth))
+        i = int(np.argmin(np.abs(theta - omega) + 1e3 * (theta < 0)))
+        out[m] = dict(omega=omega, frequency=float(theta[i]), sigma=float(sigma[i]),
+                      per_period=float(math.expm1(sigma[i] * 2 * math.pi / omega)))
+    return dict(dt=dt, modes=out, growing=r["growing"], lambda_max=r["lambda_max"])

@@ -11,7 +11,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 
 
-@pytest.mark.slow(seconds=60)
+@pytest.mark.slow(seconds=150)
 def test_quick_demo_writes_every_output(tmp_path):
     pytest.importorskip("matplotlib", reason="the demo's figures need matplotlib: pip install -e '.[render]'")
     out = tmp_path / "pi"

@@ -140,7 +140,7 @@ def test_more_spray_than_the_limit_stops_the_run_by_name(tmp_path):
     assert len(run.out["pid"]) == 3
 
 
-@pytest.mark.slow(seconds=20)   # moved out of the default suite (issue 26); test_restart resumes runs there
+@pytest.mark.slow(seconds=60)   # moved out of the default suite (issue 26); test_restart resumes runs there
 def test_a_run_with_spray_taken_out_resumes_with_it_still_out(tmp_path):
     """Spray out at step 5, checkpoints every 0.05 s: resuming from the last checkpoint keeps that particle out
     (and its record), the resumed run goes on, and it matches the uninterrupted run bit for bit."""

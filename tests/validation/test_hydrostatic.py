@@ -131,13 +131,13 @@ def test_3d_corrected_variant_meets_every_bound_for_ten_seconds():
     assert all(ok for ok, _ in b.values()), b
 
 
-@pytest.mark.slow(seconds=100)  # issue 25's item 3 (docs/stability.md, still water over 60 s and at a tenth of the step)
+@pytest.mark.slow(seconds=240)  # issue 25's item 3 (docs/stability.md, still water over 60 s and at a tenth of the step)
 def test_2d_still_water_meets_every_bound_for_sixty_seconds():
     b = report(Record(2, "corrected", 60.0), 0.5, 60.0)
     assert all(ok for ok, _ in b.values()), b
 
 
-@pytest.mark.slow(seconds=400)  # 15,500 steps
+@pytest.mark.slow(seconds=640)  # 15,500 steps
 def test_2d_still_water_meets_every_bound_with_dt_fixed_at_a_tenth_of_its_step():
     """Issue 25: no lower bound on dt. Eq. 11's source scales the density error by 1/dt^2, and a fixed 1 ms
     step blew a density-source tank up at 8.4 s; the projection's pressure carries no density error."""

@@ -365,3 +365,31 @@ def test_the_step_jacobian_predicts_the_step_from_a_small_perturbation():
     assert np.linalg.norm((f1 - f0) - predicted) < 0.05 * np.linalg.norm(predicted)
     assert jac["jacobian"].shape == (4 * nf, 4 * nf)
     assert jac["sigma"] == pytest.approx(math.log(jac["lambda_max"]) / dt)
+
+
+
+@pytest.fixture(scope="module")
+def rest_modes():
+    """The Jacobian of one step at rest (stability.gravity_mode_growth), dx = 0.08 m, the default step, without
+    the artificial viscosity that the scenes add."""
+    r = S.gravity_mode_growth(dx=0.08, predictor="half", artificial_viscosity=0.0)
+    print({m: round(v["per_period"], 4) for m, v in r["modes"].items()}, r["dt"])
+    return r
+
+
+@pytest.mark.slow(seconds=150)
+def test_the_step_jacobian_at_rest_finds_the_tanks_gravity_modes(rest_modes):
+    for m, v in rest_modes["modes"].items():
+        assert abs(v["frequency"] / v["omega"] - 1) < 0.05, (m, v)   # within 5 % of linear theory's omega
+
+
+@pytest.mark.slow(seconds=10)
+@pytest.mark.xfail(strict=True, reason="measured (AMD EPYC): at rest the projection's step makes every gravity mode "
+                   "of a 2.88 x 0.8 m tank grow, the T = 1.4 s mode by +19 % a period at dx = 0.08 m and dt = 25.7 ms "
+                   "(+11 % at half the step), with the half-step, full-step and no predictor alike once the "
+                   "predictor's own (pi/2) omega dt is counted: the standing wave's and the flume's energy gain; "
+                   "open in issue 25, docs/stability.md")
+def test_no_gravity_mode_of_still_water_grows_under_the_default_step(rest_modes):
+    """A sound step leaves the surface's gravity modes neutral or damped. Water's viscous decay is some 1e-5 a
+    period, so 1 % a period is a generous bound."""
+    assert all(v["per_period"] < 0.01 for v in rest_modes["modes"].values())

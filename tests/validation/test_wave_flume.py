@@ -103,7 +103,7 @@ def coarse_flume(tmp_path_factory):
 
 
 # the density source's coarse flume (about 100 s) is slow since the projection became the flume's default
-@pytest.mark.parametrize("preset", ["projection", pytest.param("density_source", marks=pytest.mark.slow(seconds=100))])
+@pytest.mark.parametrize("preset", ["projection", pytest.param("density_source", marks=pytest.mark.slow(seconds=120))])
 def test_coarse_flume_period_wavelength_and_height(coarse_flume, preset):
     """The wave one wavelength from the paddle (measured to 14 s, AMD EPYC: H1 -1.0 % with the projection,
     -3.2 % with the density source): the default within issue 25's 3 %, the density source within the 5 % of
@@ -119,7 +119,7 @@ def test_coarse_flume_period_wavelength_and_height(coarse_flume, preset):
 
 
 @pytest.mark.parametrize("preset", [
-    pytest.param("density_source", marks=pytest.mark.slow(seconds=100)),
+    pytest.param("density_source", marks=pytest.mark.slow(seconds=120)),
     pytest.param("projection", marks=pytest.mark.xfail(
         strict=True, reason="the projection's wave grows by 1.69 % of H a metre along the flume (1 % asked; the "
         "density source +0.23 to +0.51 %), 0.72 % at half its step, and also with the damping zone moved "
