@@ -96,7 +96,8 @@ def main(argv=None):
     ap.add_argument("--t-end", type=float, default=14.0, help="simulated time (s)")
     ap.add_argument("--arch", choices=("auto", "cpu", "cuda"), default="auto")
     ap.add_argument("--out", default=None, help="output directory")
-    ap.add_argument("--smoke", action="store_true", help="a few steps at a coarse spacing: checks that the demo runs end to end (its figures mean nothing); no wave analysis)")
+    ap.add_argument("--smoke", action="store_true", help="a few steps at a coarse spacing, without the wave "
+                                                         "analysis: checks that the demo runs end to end")
     a = ap.parse_args(argv)
     if a.smoke:
         a.dx, a.t_end = 0.05, 0.1

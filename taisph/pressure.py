@@ -289,7 +289,7 @@ class PressureSolver:
         fails sooner than Eq. 20, which also sets the row below the surface (its kernel truncated, read as
         expansion) to p = 0; with source="mixed" it carries the dam break's splash."""
         xi = self.pt.x[i]
-        gsum = self.kernel_gradient_sum(pairs, i, False)
+        gsum = self.kernel_gradient_sum(pairs, i)
         nn = gsum.norm()
         n = ti.Vector.zero(float, self.dim)
         filled = 0
@@ -313,20 +313,21 @@ class PressureSolver:
         return empty
 
     @ti.func
-    def kernel_gradient_sum(self, pairs: ti.template(), i, fluid_only: ti.template()):
-        """sum_j V_j grad_i W_ij over i's pairs (V_j = m / rho0; over the fluid neighbours only where
-        `fluid_only`): minus the water's outward normal, not normalised, where the kernel is cut by a surface."""
+    def volume_gradient(self, x_ij):
+        """V_j grad_i W_ij (V_j = m / rho0), zero for coincident particles: one pair's part of the kernel-gradient
+        sum whose negative is the water's outward normal where a surface cuts the kernel."""
+        g = ti.Vector.zero(float, self.dim)
+        if x_ij.dot(x_ij) > EPS_R * EPS_R:
+            g = self.volume * grad_w_cubic(x_ij, self.h_inv, self.a_d)
+        return g
+
+    @ti.func
+    def kernel_gradient_sum(self, pairs: ti.template(), i):
+        """sum_j V_j grad_i W_ij over all of i's pairs: minus the outward normal, not normalised."""
         xi = self.pt.x[i]
         gsum = ti.Vector.zero(float, self.dim)
         for k in range(pairs.start[i], pairs.start[i + 1]):
-            j = pairs.j[k]
-            counts = True
-            if ti.static(fluid_only):
-                counts = self.pt.kind[j] == Kind.FLUID
-            if counts:
-                x_ij = xi - self.pt.x[j]
-                if x_ij.dot(x_ij) > EPS_R * EPS_R:
-                    gsum += self.volume * grad_w_cubic(x_ij, self.h_inv, self.a_d)
+            gsum += self.volume_gradient(xi - self.pt.x[pairs.j[k]])
         return gsum
 
     @ti.kernel
@@ -345,14 +346,16 @@ class PressureSolver:
         for i in range(self.pt.rows[None]):
             if self.pt.kind[i] == Kind.FLUID and self.pt.unknown[i] == 0:
                 xi = self.pt.x[i]
-                gsum = self.kernel_gradient_sum(pairs, i, True)
+                gsum = ti.Vector.zero(float, self.dim)   # over the fluid neighbours only
                 wall_n = ti.Vector.zero(float, self.dim)
                 nearest = 1e30
                 for k in range(pairs.start[i], pairs.start[i + 1]):
                     j = pairs.j[k]
                     x_ij = xi - self.pt.x[j]
                     r2 = x_ij.dot(x_ij)
-                    if self.pt.kind[j] != Kind.FLUID and r2 < nearest and r2 < self.contact_r2:
+                    if self.pt.kind[j] == Kind.FLUID:
+                        gsum += self.volume_gradient(x_ij)
+                    elif r2 < nearest and r2 < self.contact_r2:
                         f = self.pt.face[j]
                         depth = f.norm()
                         if depth > 0.0:

@@ -29,7 +29,7 @@ def whole_spacings(length: float, step: float) -> int | None:
     k = round(n)
     return k if abs(n - k) <= LATTICE_TOL else None
 
-# the kernel-gradient variants and every other registry's allowed names (taisph.methods)
+# the kernel-gradient variants with what each is (Numerics.variant; taisph.methods)
 VARIANTS = {m.name: f"{m.summary} ({m.cites})" for m in REGISTRY["variant"].entries}
 
 
@@ -50,7 +50,7 @@ def _vec(name: str, value, dim: int | None = None) -> tuple[float, ...]:
     return out
 
 
-CHOICES = {name: allowed for name, allowed in method_choices().items() if name != "variant"}
+CHOICES = method_choices()   # every method choice of Numerics and the names it accepts (taisph.methods)
 
 # free_surface="divergence": div r below this marks the free surface (Lee et al. 2008: 1.5 in 2D, 2.4 in 3D;
 # div r = dim in the bulk)
@@ -385,7 +385,7 @@ class Numerics:
     `preset` records which one a run started from ("custom": given field by field)."""
 
     preset: str = DEFAULT_PRESET        # the named formulation these numerics started from (taisph.presets)
-    variant: str = "corrected"          # one of VARIANTS
+    variant: str = "corrected"          # the kernel gradient, one of VARIANTS
     h_factor: float = 1.3               # smoothing length h = h_factor * dx
     courant: float = 0.25               # dt <= courant * h / u_max
     force_factor: float = 0.25          # dt <= force_factor * sqrt(h / g) (Monaghan 1992's 0.25)
@@ -498,8 +498,6 @@ class Numerics:
                 raise ValueError(f"Numerics(preset={self.preset!r}) labels the numerics but does not set them: "
                                  f"use Numerics.from_preset({self.preset!r}, ...) (or a scene's preset=...), which "
                                  f"sets {', '.join(differ)}")
-        if self.variant not in VARIANTS:
-            raise ValueError(f"variant={self.variant!r} is not known: choose one of {', '.join(VARIANTS)}")
         if self.predictor == "half" and self.source == "mixed":
             raise ValueError("predictor='half' carries the density source on by div u*: it needs source='density' "
                              f"or 'projection' (got source={self.source!r})")

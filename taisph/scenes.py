@@ -174,7 +174,8 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
                sigma_max: float = 10.0, slope: float = 1 / 20, width: float = 0.4, freeboard: float | None = None,
                ramp_periods: float = 2.0, second_order: bool = False, gauges: tuple = (1.0, 2.0, 3.0, 3.75),
                t_end: float = 14.0, variant: str = "corrected", preset: str | None = None,
-               numerics: Numerics | None = None, material: Fluid | None = None, **numerics_overrides) -> Scene:
+               numerics: Numerics | None = None, material: Fluid | None = None, _kinds: tuple = (),
+               **numerics_overrides) -> Scene:
     """A numerical wave flume (Sec. 3.1 of Zheng et al. 2014): a piston paddle (Biesel's stroke for the regular
     wave H (m), T (s) in `depth` (m), ramped over `ramp_periods`) at the left, `working_length` (m) of flat bed,
     then an absorber: "damping" (a damping zone of `damping_length`, default one wavelength, with `sigma_max`
@@ -229,8 +230,9 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
                       "then disorder next to the paddle within about three periods (docs/stability.md, wave paddle). "
                       "Pass artificial_viscosity=0.02 (the scene's default) unless that is what you test.",
                       UserWarning, stacklevel=2)
+    # _kinds: the scene kinds a scene built on the flume adds (plate_impact's), their preset settings last
     numerics = _numerics(numerics, variant, numerics_overrides, preset,
-                         ("wave_flume",) + (("slope",) if absorber == "slope" else ()))
+                         ("wave_flume",) + (("slope",) if absorber == "slope" else ()) + tuple(_kinds))
     room = math.ceil((0.5 * stroke + 2 * dx) / dx) * dx  # behind the paddle at full retraction, 2 dx spare
     x_p = room + numerics.support_layers * dx  # the paddle is as thick as the tank's walls
     x_abs = x_p + working_length
@@ -355,10 +357,6 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
                          f"is an elevated plate, give a clearance > 0 m (the paper's is 0.3 H = {0.3 * H:g} m)")
     if not plate_length > 0 or not plate_width > 0:
         raise ValueError(f"the plate {plate_length!r} x {plate_width!r} m must have positive sides")
-    if numerics is None:
-        preset = DEFAULT_PRESET if preset is None else preset
-        kinds = ("plate",) + (("plate_strip",) if dim == 2 else ())
-        numerics_overrides = {**_kind_settings(preset, kinds), **numerics_overrides}
     from .waves import LinearWave, PistonMotion
     g = (material or Fluid()).g
     near = 0.5 * PistonMotion(LinearWave(H=H, T=T, d=depth, g=g), ramp_periods=ramp_periods).stroke + 2 * dx
@@ -372,7 +370,7 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
                       width=0.5 * width if symmetry else width, ramp_periods=ramp_periods,
                       gauges=(1.0, 2.0, plate_x),
                       t_end=t_end, variant=variant, preset=preset, numerics=numerics, material=material,
-                      **numerics_overrides)
+                      _kinds=("plate",) + (("plate_strip",) if dim == 2 else ()), **numerics_overrides)
     x_p = base.wave_maker.x
     thickness = 2 * dx if thickness is None else thickness
     if not thickness >= 2 * dx * (1 - 1e-9):

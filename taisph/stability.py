@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .kinds import Kind
+from .waves import angular_frequency
 
 
 def _cell_table(x: np.ndarray, cell: float) -> dict:
@@ -329,10 +330,10 @@ def standing_wave(*, dx: float = 0.04, amplitude: float = 0.0625, periods: float
     from . import scenes
     from .simulation import Simulation
 
-    g = 9.81
     scene = scenes.hydrostatic(dim=2, dx=dx, length=length, depth=depth, freeboard=0.3, t_end=1.0, **numerics)
+    g = scene.material.g
     k = 2 * math.pi / length
-    omega = math.sqrt(g * k * math.tanh(k * depth))
+    omega = angular_frequency(k, depth, g)
     T = 2 * math.pi / omega
     sim = Simulation(scene)
     st = sim.state_by_pid()
@@ -425,7 +426,6 @@ def gravity_mode_growth(*, dx: float = 0.08, length: float = 2.88, depth: float 
     from . import scenes
     from .simulation import Simulation
 
-    g = 9.81
     kw = dict(dict(shifting=0.0, cg_tol=1e-12), **numerics)
     scene = scenes.hydrostatic(dim=2, dx=dx, length=length, depth=depth, freeboard=0.3, t_end=1.0, **kw)
     sim = Simulation(scene)
@@ -435,9 +435,8 @@ def gravity_mode_growth(*, dx: float = 0.08, length: float = 2.88, depth: float 
     sigma, theta = np.log(np.abs(lam)) / dt, np.angle(lam) / dt
     out = {}
     for m in modes:
-        k = math.pi * m / length
-        omega = math.sqrt(g * k * math.tanh(k * depth))
-        i = int(np.argmin(np.abs(theta - omega) + 1e3 * (theta < 0)))
+        omega = angular_frequency(math.pi * m / length, depth, scene.material.g)
+        i = int(np.argmin(np.where(theta > 0, np.abs(theta - omega), np.inf)))   # the forward-rotating one
         out[m] = dict(omega=omega, frequency=float(theta[i]), sigma=float(sigma[i]),
                       per_period=float(math.expm1(sigma[i] * 2 * math.pi / omega)))
     return dict(dt=dt, modes=out, growing=r["growing"], lambda_max=r["lambda_max"])

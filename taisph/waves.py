@@ -15,6 +15,11 @@ import numpy as np
 MADSEN_LIMIT = 8 * math.pi ** 2 / 3  # H L^2 / d^3 below which Madsen's second-order theory holds
 
 
+def angular_frequency(k: float, d: float, g: float = 9.81) -> float:
+    """omega (rad/s) of wavenumber k (1/m) in depth d (m) by the linear dispersion relation, omega^2 = g k tanh(k d)."""
+    return math.sqrt(g * k * math.tanh(k * d))
+
+
 def wavenumber(T: float, d: float, g: float = 9.81) -> float:
     """k (1/m) from the linear dispersion relation omega^2 = g k tanh(k d), by Newton's method."""
     if not (T > 0 and d > 0 and g > 0):

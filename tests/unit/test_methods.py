@@ -26,7 +26,7 @@ def test_every_registry_is_a_numerics_field_whose_default_is_an_entry():
     for r in methods.RULES:
         assert r.field in names and r.summary and r.cites, r.field
     assert set(VARIANTS) == set(methods.REGISTRY["variant"].names())
-    assert CHOICES == {r.field: r.names() for r in methods.REGISTRIES if r.field != "variant"}
+    assert CHOICES == {r.field: r.names() for r in methods.REGISTRIES}
 
 
 def test_every_string_choice_of_numerics_has_a_registry():
