@@ -72,8 +72,8 @@ def memory_breakdown(sim) -> dict:
                  candidate_list=0 if sim.candidates is sim.pairs else field_bytes(sim.candidates),
                  pair_list=field_bytes(sim.pairs), pressure_solver=field_bytes(sim.ppe),
                  grid=field_bytes(sim.grid), operators=field_bytes(sim.ops))
-    if sim.ppe.multilevel is not None:
-        parts["multilevel"] = field_bytes(sim.ppe.multilevel)
+    if sim.ppe.preconditioner is not None:
+        parts["multilevel"] = field_bytes(sim.ppe.preconditioner)
     per = {k: v / sim.n for k, v in parts.items()}
     per["total"] = sum(per.values())
     return per
@@ -122,7 +122,7 @@ def run_case(n_target: int, steps: int, warmup: int = 2, preconditioner: str = "
     ppe = sim.ppe
     k = 10
     t0 = time.perf_counter()
-    ml = ppe.multilevel
+    ml = ppe.preconditioner
     for _ in range(k):
         ppe._matvec_dot(sim.pairs)
         ppe._update(0.0)

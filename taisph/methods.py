@@ -120,7 +120,7 @@ REGISTRIES = (
         Method("extrapolated", "p^n + (dt_n/dt_{n-1})(p^n - p^{n-1})", "taisph"),
         Method("zero", "a cold start", "taisph"),
     )),
-    Registry("cg_preconditioner", "CG preconditioner", "pressure.py, multilevel.py", (
+    Registry("cg_preconditioner", "CG preconditioner", "multilevel.PRECONDITIONERS", (
         Method("jacobi", "z = r / diag(A)", "Saad 2003 (Iterative Methods for Sparse Linear Systems)"),
         Method("multilevel", "additive aggregation multilevel (BPX) on the neighbour grid's cells",
                "Bramble, Pasciak & Xu 1990 (Math. Comp. 55)"),

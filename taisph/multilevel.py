@@ -1,5 +1,9 @@
-"""Additive multilevel preconditioner for the PPE's conjugate gradient (`Numerics.cg_preconditioner =
-"multilevel"`).
+"""The PPE's CG preconditioners (`Numerics.cg_preconditioner`, the registry "cg_preconditioner" of taisph.methods):
+"jacobi", A's diagonal, which PressureSolver fuses into its CG passes, and the additive multilevel one below.
+Each is made by `make_preconditioner` from what it may read of A (`PPEMatrix`) and the neighbour grid; it
+offers setup(pairs) once A is assembled and apply(r, z) -> r.z.
+
+Additive multilevel (`"multilevel"`):
 
     z = D^-1 r + sum_l P_l (diag(P_l^T A P_l))^-1 P_l^T r
 
@@ -19,16 +23,28 @@ With a plane of symmetry (Scene.mirror) a mirror ghost's pressure is its source'
 is a coupling of i to j: the coarse diagonals count it in j's block (i's own ghost included, as it is part of
 A_ii), and the restriction sums the scene's rows only. M^-1 stays symmetric positive definite on the half.
 """
+from dataclasses import dataclass
+
 import numpy as np
 import taichi as ti
 
 
+@dataclass(frozen=True)
+class PPEMatrix:
+    """What a preconditioner reads of the PPE's A: A_ii = diag_i, A_ij = -coef_k for the stored pair k = (i, j)
+    between unknowns (particles.unknown), a mirror ghost's column being its source's (particles.image)."""
+    pt: object      # taisph.particles.Particles
+    diag: object    # ti.field, a row's diagonal
+    coef: object    # ti.field, a stored pair's c_ij
+    mirror: bool
+
+
 @ti.data_oriented
 class MultilevelPreconditioner:
-    def __init__(self, solver, grid):
-        self.ppe, self.grid, self.pt = solver, grid, solver.pt
+    def __init__(self, matrix: PPEMatrix, grid):
+        self.ppe, self.grid, self.pt = matrix, grid, matrix.pt
         self.dim = grid.dim
-        self.mirror = solver.mirror
+        self.mirror = matrix.mirror
         nc = np.asarray(grid.ncell, int)
         dims = []
         while not dims or max(dims[-1]) > 2:
@@ -113,3 +129,18 @@ class MultilevelPreconditioner:
             z[i] = zi
             rz += ti.f64(r[i] * zi)
         return rz
+
+
+def _jacobi(matrix: PPEMatrix, grid):
+    return None   # PressureSolver's own z = r / diag
+
+
+PRECONDITIONERS = {"jacobi": _jacobi, "multilevel": MultilevelPreconditioner}
+
+
+def make_preconditioner(name: str, matrix: PPEMatrix, grid):
+    """The preconditioner `name` (a key of PRECONDITIONERS, which taisph.methods' registry lists) for A: None for
+    Jacobi, else an object with setup(pairs) and apply(r, z) -> r.z."""
+    if name not in PRECONDITIONERS:
+        raise ValueError(f"cg_preconditioner={name!r} is not known: choose one of {', '.join(PRECONDITIONERS)}")
+    return PRECONDITIONERS[name](matrix, grid)

@@ -33,6 +33,7 @@ import taichi as ti
 from .kernels import EPS_R, alpha, dwdr_cubic, grad_w_cubic
 from .kinds import Kind
 from .methods import PREDICTOR_FRACTION
+from .multilevel import PPEMatrix, make_preconditioner
 
 # free_surface="geometric": P = x_i + REACH dx n is tested for a particle within VOID dx (the reference of
 # stability.geometric_surface: void 1 dx, reach 1.5 dx; within 2h = 2.6 dx of i, so the pair list holds them)
@@ -98,9 +99,10 @@ UNIT_ROUNDOFF = {"f32": 2.0 ** -24, "f64": 2.0 ** -53}
 @ti.data_oriented
 class PressureSolver:
     def __init__(self, particles, pair_capacity: int, *, h: float, mass: float, dx: float, rho0: float, gravity,
-                 divergence_threshold: float, kernel, pressure, surface, walls, time_step):
+                 divergence_threshold: float, kernel, pressure, surface, walls, time_step, grid):
         """kernel, pressure, surface, walls, time_step: those groups of the run's Numerics (Numerics.group);
-        divergence_threshold: the scene's (Scene.divergence_threshold, resolved for its dimension)."""
+        divergence_threshold: the scene's (Scene.divergence_threshold, resolved for its dimension); grid: the
+        neighbour grid (taisph.grid.CellGrid), which the multilevel preconditioner aggregates on."""
         variant, eta_factor = kernel.variant, kernel.eta_factor
         tol, max_iter = pressure.cg_tol, pressure.cg_max_iter
         source, relaxation = pressure.source, pressure.density_relaxation
@@ -155,12 +157,15 @@ class PressureSolver:
         self.hydro_consistent = bool(hydrostatic_consistency)
         self.rho_g = ti.Vector([rho0 * g for g in gravity])
         self.rho0_ = float(rho0)
-        self.multilevel = None  # a multilevel.MultilevelPreconditioner replaces Jacobi's z = r / diag
         self.wall_acc = ti.Vector.field(len(gravity), float, shape=())  # m/s^2, acceleration of moving walls
         self.gravity = ti.Vector(list(gravity))
         cap = particles.capacity
         self.coef = ti.field(float, shape=pair_capacity)   # c_ij of the stored pairs
         self.diag = ti.field(float, shape=cap)
+        # what a preconditioner may read of A (its rows' diagonal and the stored pairs' c_ij), and the one chosen
+        # through its registry (Numerics.cg_preconditioner; None: Jacobi, z = r / diag, fused into the CG passes)
+        self.matrix = PPEMatrix(particles, self.diag, self.coef, particles.image is not None)
+        self.preconditioner = make_preconditioner(pressure.cg_preconditioner, self.matrix, grid)
         self.b = ti.field(float, shape=cap)
         self.r = ti.field(float, shape=cap)
         self.z = ti.field(float, shape=cap)
@@ -636,7 +641,7 @@ class PressureSolver:
         recomputed in f64 (`true_residual`). A stop the true residual does not confirm restarts CG from it
         (at most MAX_RESTARTS times); a solve that still fails is reported as not converged ("true residual")."""
         n_unknown = int(self.count[None])
-        ml = self.multilevel
+        ml = self.preconditioner
         if ml is not None:
             ml.setup(pairs)
         rz = self._start(pairs)
@@ -672,7 +677,7 @@ class PressureSolver:
     def _iterate(self, pairs, rz: float, rnorm: float, bnorm: float, it: int):
         """CG iterations from the current r, z, d until the recurrence's residual reaches tol ||b|| or a stop
         rule fires; returns (residual norm, r.z, iterations so far, reason)."""
-        ml = self.multilevel
+        ml = self.preconditioner
         reason = "converged"
         window_best, window_start, best = rnorm, it, rnorm
         while rnorm > self.tol * bnorm:

@@ -29,6 +29,13 @@ def test_every_registry_is_a_numerics_field_whose_default_is_an_entry():
     assert CHOICES == {r.field: r.names() for r in methods.REGISTRIES}
 
 
+def test_every_preconditioner_entry_is_one_the_solver_can_make():
+    from taisph.multilevel import PRECONDITIONERS, make_preconditioner
+    assert set(PRECONDITIONERS) == set(methods.REGISTRY["cg_preconditioner"].names())
+    with pytest.raises(ValueError, match="jacobi, multilevel"):
+        make_preconditioner("ilu", None, None)
+
+
 def test_every_string_choice_of_numerics_has_a_registry():
     """A new string option added to Numerics without a registry entry fails here."""
     registered = set(methods.REGISTRY)

@@ -66,7 +66,7 @@ def test_multilevel_preconditioner_is_symmetric_positive_definite_and_cg_with_it
     sim = jittered_sim("corrected", cg_preconditioner="multilevel")
     sim.step()
     A, b, p_cg = assembled_matrix(sim)
-    ppe, ml = sim.ppe, sim.ppe.multilevel
+    ppe, ml = sim.ppe, sim.ppe.preconditioner
     assert ml.levels >= 3
     idx = np.nonzero(sim.particles.get("unknown") == 1)[0]
     M = np.zeros((len(idx), len(idx)))
