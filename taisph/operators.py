@@ -19,7 +19,7 @@ class Operators:
                  nu_artificial: float = 0.0):
         """kernel, pressure: those groups of the run's Numerics (Numerics.group); nu, nu_artificial: the water's
         and the scene's artificial kinematic viscosity (m^2/s)."""
-        variant, eta_factor, cond_max = kernel.variant, kernel.eta_factor, kernel.correction_cond_max
+        variant, eta_factor, cond_max = kernel.kernel_gradient, kernel.eta_factor, kernel.correction_cond_max
         pressure_gradient, constant_density = pressure.pressure_gradient, pressure.source == "projection"
         self.pt = particles
         self.dim = particles.dim
@@ -84,10 +84,19 @@ class Operators:
             self.pt.rho_fluid[i] = self.mass * sf
             out[i] = self.mass * s
 
+    def correction(self, pairs):
+        """L_i of Eq. (17) for every row (at r*, where wall rows' L enters the PPE's pair coefficients)."""
+        self._correction(pairs, False)
+
+    def fluid_correction(self, pairs):
+        """L_i of Eq. (17) for the fluid rows only (at r^n, where only their viscous term reads it)."""
+        self._correction(pairs, True)
+
     @ti.kernel
-    def correction(self, pairs: ti.template()):
+    def _correction(self, pairs: ti.template(), fluid_only: ti.template()):
         """L_i = (sum_j V_j grad_i W_ij (x) (x_j - x_i))^-1, Eq. (17), with V_j = m / rho_j, over fluid and wet
-        wall neighbours (a dry wall, p = 0 above the waterline, is left out like the air beside it).
+        wall neighbours (a dry wall, p = 0 above the waterline, is left out like the air beside it). With
+        `fluid_only` the rows of fluid particles only: at r^n only the viscous term of fluid rows reads L.
 
         Fallback: where the matrix is singular or its condition number ||M||_F ||M^-1||_F / dim exceeds
         cond_max (a particle with too few neighbours to span every direction), L_i = I, i.e. the standard
@@ -95,6 +104,9 @@ class Operators:
         """
         self.fallbacks[None] = 0
         for i in range(self.pt.rows[None]):
+            if ti.static(fluid_only):
+                if self.pt.kind[i] != Kind.FLUID:
+                    continue
             m = ti.Matrix.zero(float, self.dim, self.dim)
             xi = self.pt.x[i]
             for k in range(pairs.start[i], pairs.start[i + 1]):

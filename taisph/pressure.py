@@ -437,12 +437,12 @@ class PressureSolver:
             for k in range(pairs.start[i], pairs.start[i + 1]):
                 j = pairs.j[k]
                 wall_j = self.pt.kind[j] != Kind.FLUID
+                if ti.static(self.extrapolated):
+                    if wall_i and wall_j:   # an extrapolated wall row couples to fluid only: c = 0
+                        self.coef[k] = 0.0
+                        continue
                 x_ij = xi - self.pt.x[j]
                 c, fb, g_w = self.pair_coefficient(i, j, x_ij)
-                if ti.static(self.extrapolated):
-                    if wall_i and wall_j:
-                        c = 0.0
-                        fb = 0
                 self.coef[k] = c
                 dsum += c
                 if ti.static(self.contact):

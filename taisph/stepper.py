@@ -241,8 +241,8 @@ class Stepper(StepGuards):
         ops.density(self.candidates, self.particles.rho_n)
         mirror.sync("rho_n")
         self.particles.unknown.fill(1)  # every wall counts in L^n (the free surface is classified at r*)
-        if self.corrected:
-            ops.correction(self.candidates)
+        if self.corrected:   # L^n is read by the fluid rows' viscous term only: walls get theirs at r*
+            ops.fluid_correction(self.candidates)
             mirror.sync("L")
         ops.viscous_acceleration(self.candidates)
         fraction = PREDICTOR_FRACTION[self.scene.numerics.predictor]
