@@ -6,7 +6,7 @@ from .errors import (CapacityError, NonFiniteError, PairCapacityError, ParticleE
                      PressureSolveError, RunawayError, SimulationError, TimeStepCollapseError)
 from .kinds import Kind  # noqa: E402
 from . import scenes  # noqa: E402
-from .scene import (VARIANTS, FluidBlock, Fluid, ForceGauge, Numerics, PressureProbe, Scene, Sensor,  # noqa: E402
+from .scene import (VARIANTS, FluidBlock, Fluid, Material, ForceGauge, Numerics, PressureProbe, Scene, Sensor,  # noqa: E402
                     SolidBox, Slope, SurgeFront, Tank, WaveMaker, DampingZone,
                     WaveGauge)
 

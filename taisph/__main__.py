@@ -34,7 +34,7 @@ def _run(args):
         t_end, out = scene.t_end, args.out
         sim = Simulation(scene)
         print(f"[taisph] {scene.name}: {sim.n:,} particles ({sim.data.n_fluid:,} fluid), dx = {scene.dx:g} m, "
-              f"{scene.numerics.variant}, preset {scene.numerics.preset}, to t = {scene.t_end:g} s -> {out}",
+              f"{scene.numerics.kernel_gradient}, preset {scene.numerics.preset}, to t = {scene.t_end:g} s -> {out}",
               file=sys.stderr)
     every = args.snapshot_every
     if every is None and args.resume is None:

@@ -89,7 +89,7 @@ class RunWriter:
         a["taisph_version"] = __version__
         a["arch"] = backend["arch"]
         a["precision"] = backend["precision"]
-        a["variant"] = scene.numerics.variant
+        a["variant"] = scene.numerics.kernel_gradient   # the paper's ISPH variant: standard or corrected
         a["scene"] = scene.to_json()
         a["status"] = "running"
         a["snapshot_every"] = np.nan if snapshot_every is None else float(snapshot_every)

@@ -50,7 +50,7 @@ class Rule:
 
 
 REGISTRIES = (
-    Registry("variant", "kernel gradient", "operators.py, pressure.py", (
+    Registry("kernel_gradient", "kernel gradient", "operators.py, pressure.py", (
         Method("corrected", "Khayyer's corrected gradient L_i grad W, L_i the inverse of the kernel's first "
                             "moment (identity where it is ill-conditioned)",
                f"Khayyer, Gotoh & Shao 2008 (Coast. Eng. 55); {ZHENG} Eqs. 16-19"),

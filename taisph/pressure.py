@@ -103,7 +103,7 @@ class PressureSolver:
         """kernel, pressure, surface, walls, time_step: those groups of the run's Numerics (Numerics.group);
         divergence_threshold: the scene's (Scene.divergence_threshold, resolved for its dimension); grid: the
         neighbour grid (taisph.grid.CellGrid), which the multilevel preconditioner aggregates on."""
-        variant, eta_factor = kernel.variant, kernel.eta_factor
+        variant, eta_factor = kernel.kernel_gradient, kernel.eta_factor
         tol, max_iter = pressure.cg_tol, pressure.cg_max_iter
         source, relaxation = pressure.source, pressure.density_relaxation
         hydrostatic_consistency = pressure.hydrostatic_consistency

@@ -282,7 +282,7 @@ def render_snapshot(path, time: float | None = None, out_dir=".", *, fields=("pr
     lo = points[inside].min(axis=0) - 0.5 * scene.dx
     hi = points[inside].max(axis=0) + 0.5 * scene.dx
     tank_lo = to_3d(np.asarray([scene.tank.lo]), dim)[0]
-    variant = run.attrs.get("variant", scene.numerics.variant)
+    variant = run.attrs.get("variant", scene.numerics.kernel_gradient)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     stem = Path(path).stem

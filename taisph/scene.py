@@ -29,8 +29,27 @@ def whole_spacings(length: float, step: float) -> int | None:
     k = round(n)
     return k if abs(n - k) <= LATTICE_TOL else None
 
-# the kernel-gradient variants with what each is (Numerics.variant; taisph.methods)
-VARIANTS = {m.name: f"{m.summary} ({m.cites})" for m in REGISTRY["variant"].entries}
+# the kernel gradients with what each is (Numerics.kernel_gradient; taisph.methods): the paper's "standard" and
+# "corrected" ISPH variants
+VARIANTS = {m.name: f"{m.summary} ({m.cites})" for m in REGISTRY["kernel_gradient"].entries}
+
+# Old names of Numerics fields, still accepted by Numerics(...), Numerics.from_preset, the scenes' keywords and in
+# run files (the one alias table): old name -> field
+NUMERICS_ALIASES = {"variant": "kernel_gradient"}
+
+
+def resolve_aliases(kw: dict) -> dict:
+    """`kw` with every old field name (NUMERICS_ALIASES) replaced by its field; both given and different is an
+    error that names them."""
+    kw = dict(kw)
+    for old, new in NUMERICS_ALIASES.items():
+        if old in kw:
+            value = kw.pop(old)
+            if new in kw and kw[new] != value:
+                raise ValueError(f"Numerics got {old}={value!r} and {new}={kw[new]!r}: {old} is the old name of "
+                                 f"{new}; give one")
+            kw[new] = value
+    return kw
 
 
 def _version() -> str:
@@ -288,18 +307,21 @@ class Slope:
 
 
 @dataclass(frozen=True)
-class Fluid:
+class Material:
     rho0: float = 1000.0   # kg/m^3, reference density of water
     nu: float = 1.0e-6     # m^2/s, laminar kinematic viscosity
     g: float = 9.81        # m/s^2, gravity, acting along the negative vertical (last) axis
 
     def __post_init__(self):
         if not self.rho0 > 0:
-            raise ValueError(f"Fluid.rho0={self.rho0} must be positive (kg/m^3; water is 1000)")
+            raise ValueError(f"Material.rho0={self.rho0} must be positive (kg/m^3; water is 1000)")
         if not self.nu >= 0:
-            raise ValueError(f"Fluid.nu={self.nu} must be zero or positive (m^2/s; water is 1e-6)")
+            raise ValueError(f"Material.nu={self.nu} must be zero or positive (m^2/s; water is 1e-6)")
         if not self.g >= 0:
-            raise ValueError(f"Fluid.g={self.g} must be zero or positive (m/s^2, acting downwards)")
+            raise ValueError(f"Material.g={self.g} must be zero or positive (m/s^2, acting downwards)")
+
+
+Fluid = Material   # the old name of the material class (beside Scene.fluid, the water blocks)
 
 
 def _whole(v) -> bool:
@@ -313,7 +335,7 @@ def _as_run(numerics: dict) -> dict:
     contact margin at a plate, files without `plate_top_contact` held every plate face with that one margin,
     files without `speed_limit` had no speed limit (the history: docs/stability.md, plate impact), and files
     without `surface_pressure` held the free surface at p = 0."""
-    numerics = dict(numerics)
+    numerics = resolve_aliases(numerics)   # files written before a field was renamed
     if "plate_contact" not in numerics:
         numerics["plate_contact"] = numerics.get("wall_contact", Numerics.wall_contact)
     numerics.setdefault("plate_top_contact", numerics["plate_contact"])
@@ -331,7 +353,7 @@ def _field_default(name: str):
 # (tests/unit/test_scene.py holds that). The storage stays flat, so the flat keywords of scenes, the CLI and run files
 # are the fields themselves.
 NUMERICS_GROUPS = {
-    "kernel": ("variant", "h_factor", "eta_factor", "correction_cond_max"),
+    "kernel": ("kernel_gradient", "h_factor", "eta_factor", "correction_cond_max"),
     "time_step": ("courant", "force_factor", "dt_max", "predictor", "position_update"),
     "pressure": ("source", "density_relaxation", "pressure_gradient", "hydrostatic_consistency", "cg_tol",
                  "cg_max_iter", "cg_preconditioner", "pressure_guess", "isolated_water"),
@@ -385,7 +407,7 @@ class Numerics:
     `preset` records which one a run started from ("custom": given field by field)."""
 
     preset: str = DEFAULT_PRESET        # the named formulation these numerics started from (taisph.presets)
-    variant: str = "corrected"          # the kernel gradient, one of VARIANTS
+    kernel_gradient: str = "corrected"  # one of VARIANTS: "corrected" (Khayyer's L_i grad W) or "standard" (grad W)
     h_factor: float = 1.3               # smoothing length h = h_factor * dx
     courant: float = 0.25               # dt <= courant * h / u_max
     force_factor: float = 0.25          # dt <= force_factor * sqrt(h / g) (Monaghan 1992's 0.25)
@@ -480,9 +502,15 @@ class Numerics:
         """Lattice layers that cover the kernel support 2h: the default wall thickness in spacings."""
         return int(math.ceil(2.0 * self.h_factor - 1e-9))
 
+    @property
+    def variant(self) -> str:
+        """The old name of kernel_gradient (NUMERICS_ALIASES): the paper's ISPH variant, standard or corrected."""
+        return self.kernel_gradient
+
     @classmethod
     def from_preset(cls, name: str = DEFAULT_PRESET, **overrides) -> "Numerics":
         """The named formulation `name` (taisph.presets.PRESETS), then `overrides` field by field."""
+        overrides = resolve_aliases(overrides)
         unknown = set(overrides) - {f.name for f in fields(cls)}
         if unknown:
             raise ValueError(f"Numerics has no fields {sorted(unknown)}")
@@ -574,6 +602,15 @@ class Numerics:
             raise ValueError(f"Numerics.max_neighbours={self.max_neighbours} must be in [8, 1000] or None")
 
 
+_numerics_init = Numerics.__init__
+
+
+def _numerics_init_with_aliases(self, *args, **kw):
+    _numerics_init(self, *args, **resolve_aliases(kw))   # Numerics(variant=...) still builds (NUMERICS_ALIASES)
+
+
+Numerics.__init__ = _numerics_init_with_aliases
+
 for _group in NUMERICS_GROUPS:
     setattr(Numerics, _group, property(lambda self, _g=_group: self.group(_g),
                                        doc=f"The {_group} group of fields (NUMERICS_GROUPS[{_group!r}])."))
@@ -598,7 +635,7 @@ class Scene:
     wave_maker: WaveMaker | None = None
     damping: DampingZone | None = None
     slope: Slope | None = None
-    material: Fluid = field(default_factory=Fluid)
+    material: Material = field(default_factory=Material)
     numerics: Numerics = field(default_factory=Numerics)
     t_end: float = 1.0                      # s, simulated time of a run
     mirror: bool = False                    # 3D: the tank's y = lo face is a plane of symmetry (taisph.mirror):
@@ -839,7 +876,7 @@ class Scene:
             d["damping"] = DampingZone(**d["damping"])
         if d.get("slope") is not None:
             d["slope"] = Slope(**d["slope"])
-        for key, part in (("material", Fluid), ("numerics", Numerics)):
+        for key, part in (("material", Material), ("numerics", Numerics)):
             given = dict(d.get(key, {}))
             if key == "numerics" and given:
                 given = _as_run(given)

@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 
 from .presets import DEFAULT_PRESET, preset as _preset
-from .scene import (LATTICE_TOL, DampingZone, FluidBlock, Fluid, ForceGauge, Numerics, PressureProbe, Scene, Sensor,
+from .scene import (LATTICE_TOL, resolve_aliases, DampingZone, FluidBlock, Material, ForceGauge, Numerics, PressureProbe, Scene, Sensor,
                     Slope, SolidBox, SurgeFront, Tank, WaveGauge, WaveMaker, whole_spacings)
 
 
@@ -19,15 +19,18 @@ def _finite(**values):
 
 def _numerics(numerics, variant, overrides, preset, kinds=()):
     """The scene's Numerics: `numerics` as given, or else the named `preset` (None: presets.DEFAULT_PRESET) with
-    its settings for these scene kinds (taisph.presets); then the variant and the caller's keyword overrides."""
+    its settings for these scene kinds (taisph.presets); then the caller's keyword overrides, `variant` (the
+    paper's ISPH variant, standard or corrected) being the old name of kernel_gradient (NUMERICS_ALIASES)."""
     from dataclasses import replace
+    if variant is not None:
+        overrides = {**overrides, "variant": variant}
     if numerics is not None:
         if preset is not None:
             raise ValueError(f"give numerics= or preset= (got both, preset={preset!r}): a preset is a whole set of "
                              f"numerics; change single fields by keyword (e.g. courant=0.2)")
-        return replace(numerics, variant=variant, **overrides)
+        return replace(numerics, **resolve_aliases(overrides))
     name = DEFAULT_PRESET if preset is None else preset
-    return Numerics.from_preset(name, **{**_kind_settings(name, kinds), **overrides, "variant": variant})
+    return Numerics.from_preset(name, **{**_kind_settings(name, kinds), **resolve_aliases(overrides)})
 
 
 def _kind_settings(preset: str, kinds) -> dict:
@@ -39,9 +42,9 @@ def _kind_settings(preset: str, kinds) -> dict:
 
 
 def hydrostatic(dim: int = 2, dx: float = 0.04, depth: float = 0.8, length: float = 0.8, width: float = 0.4,
-                freeboard: float = 0.2, t_end: float = 10.0, variant: str = "corrected",
+                freeboard: float = 0.2, t_end: float = 10.0, variant: str | None = None,
                 preset: str | None = None,
-                numerics: Numerics | None = None, material: Fluid | None = None, **numerics_overrides) -> Scene:
+                numerics: Numerics | None = None, material: Material | None = None, **numerics_overrides) -> Scene:
     """Still water of `depth` (m) in a tank `length` (m) long (and `width` (m) wide in 3D).
 
     Probe `bed` sits at the middle of the bed and probe `side` on the left wall at half depth; the exact answer
@@ -73,13 +76,13 @@ def hydrostatic(dim: int = 2, dx: float = 0.04, depth: float = 0.8, length: floa
     bed_force = ForceGauge("bed_force", lo=tuple(-deep for _ in horizontal) + (-deep,),
                            hi=tuple(s + deep for s in horizontal) + (0.0,))
     return Scene(name="hydrostatic", dim=dim, dx=dx, tank=tank, fluid=(water,), probes=(bed, side),
-                 gauges=(surface,), sensors=(sensor,), forces=(bed_force,), material=material or Fluid(),
+                 gauges=(surface,), sensors=(sensor,), forces=(bed_force,), material=material or Material(),
                  numerics=numerics, t_end=t_end)
 
 
 def dam_break(dim: int = 2, a: float = 0.146, dx: float | None = None, width: float | None = None,
-              t_end: float | None = None, variant: str = "corrected", preset: str | None = None,
-              numerics: Numerics | None = None, material: Fluid | None = None, **numerics_overrides) -> Scene:
+              t_end: float | None = None, variant: str | None = None, preset: str | None = None,
+              numerics: Numerics | None = None, material: Material | None = None, **numerics_overrides) -> Scene:
     """A water column a x 2a (m) released at t = 0 on a dry bed against the left wall of a tank 4a long and 3a
     high (Koshizuka & Oka 1996, a = 0.146 m; Martin & Moyce 1952 with n^2 = 2). In 3D the column spans the
     tank's `width` (default a). dx defaults to a/20; t_end to T = t sqrt(2g/a) = 3.5, after the front reaches
@@ -102,7 +105,7 @@ def dam_break(dim: int = 2, a: float = 0.146, dx: float | None = None, width: fl
         raise ValueError(f"dx={dx!r} is a / {n_a:.4f}: the tank's 4a = {4 * a:g} m is then no whole number of "
                          f"spacings and the far wall would stand off the water; use dx = a / n, e.g. a / {k} = "
                          f"{a / k:.6g} m")
-    g = (material or Fluid()).g
+    g = (material or Material()).g
     if t_end is None:
         t_end = 3.5 / (2 * g / a) ** 0.5 if g > 0 else 1.0
     numerics = _numerics(numerics, variant, numerics_overrides, preset)
@@ -119,7 +122,7 @@ def dam_break(dim: int = 2, a: float = 0.146, dx: float | None = None, width: fl
     return Scene(name="dam_break", dim=dim, dx=dx, tank=tank, fluid=(column,),
                  probes=(PressureProbe("wall", wall_point),), fronts=(SurgeFront("front", origin=0.0),),
                  sensors=(Sensor("wall_sensor", wall_point, normal="-x"),), forces=(far,),
-                 material=material or Fluid(), numerics=numerics, t_end=t_end)
+                 material=material or Material(), numerics=numerics, t_end=t_end)
 
 
 
@@ -128,8 +131,8 @@ MARRONE_SENSORS = (("P1", 0.006), ("P2", 0.030), ("P3", 0.060), ("P4", 0.160))
 
 
 def dam_break_wall(dim: int = 2, H: float = 0.6, dx: float | None = None, t_end: float | None = None,
-                   variant: str = "corrected", preset: str | None = None, numerics: Numerics | None = None,
-                   material: Fluid | None = None, **numerics_overrides) -> Scene:
+                   variant: str | None = None, preset: str | None = None, numerics: Numerics | None = None,
+                   material: Material | None = None, **numerics_overrides) -> Scene:
     """The dam break of Zhou et al. (1999) / Marrone et al. (2011): a column 2H wide and H high (H = 0.6 m) at
     the left of a tank 5.366H long (rounded to whole spacings) and 3H high, whose surge hits the far wall.
 
@@ -151,7 +154,7 @@ def dam_break_wall(dim: int = 2, H: float = 0.6, dx: float | None = None, t_end:
             raise ValueError(f"dx={dx!r}: the {name} = {side:g} m is no whole number of spacings; use dx = H / n, "
                              f"e.g. H / {max(10, round(H / dx))} = {H / max(10, round(H / dx)):.6g} m")
     length = round(5.366 * H / dx) * dx
-    g = (material or Fluid()).g
+    g = (material or Material()).g
     if t_end is None:
         t_end = 7.0 / (g / H) ** 0.5 if g > 0 else 1.0
     numerics = _numerics(numerics, variant, numerics_overrides, preset)
@@ -159,7 +162,7 @@ def dam_break_wall(dim: int = 2, H: float = 0.6, dx: float | None = None, t_end:
     column = FluidBlock(lo=(0.0, 0.0), hi=(2 * H, H))
     probes = tuple(PressureProbe(name, (length, z / 0.6 * H)) for name, z in MARRONE_SENSORS)
     return Scene(name="dam_break_wall", dim=2, dx=dx, tank=tank, fluid=(column,), probes=probes,
-                 fronts=(SurgeFront("front", origin=0.0),), material=material or Fluid(), numerics=numerics,
+                 fronts=(SurgeFront("front", origin=0.0),), material=material or Material(), numerics=numerics,
                  t_end=t_end)
 
 # Gauges for separating incident and reflected waves sit at these fractions of a wavelength from the first one
@@ -173,8 +176,8 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
                absorber: str = "damping", working_length: float = 3.8, damping_length: float | None = None,
                sigma_max: float = 10.0, slope: float = 1 / 20, width: float = 0.4, freeboard: float | None = None,
                ramp_periods: float = 2.0, second_order: bool = False, gauges: tuple = (1.0, 2.0, 3.0, 3.75),
-               t_end: float = 14.0, variant: str = "corrected", preset: str | None = None,
-               numerics: Numerics | None = None, material: Fluid | None = None, _kinds: tuple = (),
+               t_end: float = 14.0, variant: str | None = None, preset: str | None = None,
+               numerics: Numerics | None = None, material: Material | None = None, _kinds: tuple = (),
                **numerics_overrides) -> Scene:
     """A numerical wave flume (Sec. 3.1 of Zheng et al. 2014): a piston paddle (Biesel's stroke for the regular
     wave H (m), T (s) in `depth` (m), ramped over `ramp_periods`) at the left, `working_length` (m) of flat bed,
@@ -218,7 +221,7 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
         raise ValueError(f"dx={dx!r} does not divide the depth {depth} m ({n_depth:.3f} spacings): the lattice would "
                          f"stand the water {math.floor(n_depth) * dx:.4f} m deep instead; use dx = depth / n, e.g. "
                          f"{depth / n:.6g} or {depth / (n + 1):.6g} m")
-    g = (material or Fluid()).g
+    g = (material or Material()).g
     wave = LinearWave(H=H, T=T, d=depth, g=g)
     wave.check()  # breaking by steepness or depth: ValueError naming the limit
     L = wave.L
@@ -271,7 +274,7 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
     wave_gauges = tuple(WaveGauge(name, (x_p + s,) + mid) for name, s in points)
     return Scene(name="wave_flume", dim=dim, dx=dx, tank=tank, fluid=(water,), gauges=wave_gauges,
                  wave_maker=WaveMaker(x=x_p, H=H, T=T, ramp_periods=ramp_periods, second_order=second_order),
-                 damping=damping, slope=beach, material=material or Fluid(), numerics=numerics, t_end=t_end)
+                 damping=damping, slope=beach, material=material or Material(), numerics=numerics, t_end=t_end)
 
 
 # The paper's sensor layout (Fig. 3 of Zheng et al. 2014): 5 x 5, 15 cm apart, the outer ones 7.5 cm from the
@@ -296,8 +299,8 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
                  plate_width: float = 0.75, thickness: float | None = None, width: float | None = None,
                  symmetry: bool = False, plate: bool = True, sensors: tuple | None = None,
                  working_length: float = 3.8, absorber: str = "damping", ramp_periods: float = 2.0,
-                 t_end: float = 14.0, variant: str = "corrected", preset: str | None = None,
-                 numerics: Numerics | None = None, material: Fluid | None = None, **numerics_overrides) -> Scene:
+                 t_end: float = 14.0, variant: str | None = None, preset: str | None = None,
+                 numerics: Numerics | None = None, material: Material | None = None, **numerics_overrides) -> Scene:
     """Regular waves slamming the underside of a fixed horizontal plate (Sec. 3.2 of Zheng et al. 2014): the
     `wave_flume` (H, T, depth, absorber, working_length, ramp as there) with a plate `plate_length` x
     `plate_width` (m; 0.75 x 0.75) whose underside is `clearance` (m; None: 0.3 H) above still water and whose
@@ -358,7 +361,7 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
     if not plate_length > 0 or not plate_width > 0:
         raise ValueError(f"the plate {plate_length!r} x {plate_width!r} m must have positive sides")
     from .waves import LinearWave, PistonMotion
-    g = (material or Fluid()).g
+    g = (material or Material()).g
     near = 0.5 * PistonMotion(LinearWave(H=H, T=T, d=depth, g=g), ramp_periods=ramp_periods).stroke + 2 * dx
     if not plate_x > near:
         raise ValueError(f"plate_x={plate_x!r} m puts the plate's leading edge within the paddle's stroke plus "

@@ -221,9 +221,9 @@ def dam_time_scale(g: float) -> float:
 def _dam_break(n: int, T_end: float, **kw):
     """The studies' 2D dam break, a/dx = n, to T_end in T = t sqrt(2g/a) (water's g)."""
     from . import scenes
-    from .scene import Fluid
+    from .scene import Material
 
-    return scenes.dam_break(dim=2, a=DAM_A, dx=DAM_A / n, t_end=T_end / dam_time_scale(Fluid().g), **kw)
+    return scenes.dam_break(dim=2, a=DAM_A, dx=DAM_A / n, t_end=T_end / dam_time_scale(Material().g), **kw)
 
 
 def dam_break_case(out, *, n: int = 40, T_end: float = 5.0, variant: str = "corrected", tag: str = "",

@@ -121,7 +121,7 @@ class Stepper(StepGuards):
         self.forces = ForceSampler(pt, scene, data, h=self.h, mass=data.mass, rho0=scene.material.rho0,
                                    reference_volume=self.walls_after_corrector)
         self.gauges = LineSampler(pt, scene)
-        self.corrected = num.variant == "corrected"
+        self.corrected = num.kernel_gradient == "corrected"
         self.motion = None
         if scene.wave_maker is not None:
             self.motion = scene.wave_maker.motion(scene.still_water_depth, scene.material.g)

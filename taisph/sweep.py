@@ -45,7 +45,7 @@ QUICK_RESOLUTIONS = {"hydrostatic": (0.08, 0.05), "dam_break": (10,), "wave_flum
 # is the scene's default already is skipped.
 VARIANTS = {
     "corrected": {},
-    "standard": {"variant": "standard"},
+    "standard": {"kernel_gradient": "standard"},
     "f32": {"precision": "f32"},
     "tol 1e-3": {"cg_tol": 1e-3},
     "tol 1e-4": {"cg_tol": 1e-4},

@@ -25,7 +25,7 @@ def test_every_registry_is_a_numerics_field_whose_default_is_an_entry():
             assert m.summary and m.cites, (r.field, m.name)
     for r in methods.RULES:
         assert r.field in names and r.summary and r.cites, r.field
-    assert set(VARIANTS) == set(methods.REGISTRY["variant"].names())
+    assert set(VARIANTS) == set(methods.REGISTRY["kernel_gradient"].names())
     assert CHOICES == {r.field: r.names() for r in methods.REGISTRIES}
 
 

@@ -69,7 +69,7 @@ def test_a_run_file_scene_with_a_gap_still_reads_and_says_so():
 @pytest.mark.parametrize("bad,match", [
     (lambda: Tank((0, 0), (0, 1)), "hi must be greater than lo"),
     (lambda: Tank((0, 0), (-1, 1)), "size along axis 0"),
-    (lambda: Numerics(variant="magic"), "variant='magic' is not known"),
+    (lambda: Numerics(variant="magic"), "kernel_gradient='magic' is not known"),
     (lambda: Numerics(courant=5.0), "courant"),
     (lambda: Numerics(cg_tol=0.0), "cg_tol"),
     (lambda: Numerics(pressure_gradient="sym"), "pressure_gradient='sym' is not known"),
@@ -185,3 +185,28 @@ def test_every_numerics_field_but_the_preset_is_in_exactly_one_group():
         n.pressure.courant
     with pytest.raises(ValueError, match="the groups are"):
         n.group("solver")
+
+
+def test_old_names_still_build_and_read_back():
+    """NUMERICS_ALIASES: `variant` is the old name of kernel_gradient, in Numerics(...), from_preset, the scenes'
+    keyword and run files written before the rename; `Fluid` the old name of the material class."""
+    import dataclasses
+
+    from taisph import scenes
+    from taisph.scene import Fluid, Material
+    assert Numerics(variant="standard").kernel_gradient == "standard"
+    assert Numerics(kernel_gradient="standard").variant == "standard"
+    assert Numerics.from_preset("zheng2014", variant="standard").kernel_gradient == "standard"
+    assert scenes.hydrostatic(dim=2, dx=0.1, variant="standard").numerics.kernel_gradient == "standard"
+    assert scenes.hydrostatic(dim=2, dx=0.1, kernel_gradient="standard").numerics.kernel_gradient == "standard"
+    with pytest.raises(ValueError, match="variant is the old name of kernel_gradient"):
+        Numerics(variant="standard", kernel_gradient="corrected")
+    with pytest.raises(ValueError, match="not known|one of"):
+        Numerics(variant="plain")
+    sc = scenes.hydrostatic(dim=2, dx=0.1)
+    d = sc.to_dict()
+    d["numerics"] = {("variant" if k == "kernel_gradient" else k): v for k, v in d["numerics"].items()}
+    d["numerics"]["variant"] = "standard"
+    back = type(sc).from_dict(d)
+    assert back.numerics == dataclasses.replace(sc.numerics, kernel_gradient="standard")
+    assert Fluid is Material and sc.material == Material()
