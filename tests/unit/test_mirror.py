@@ -107,7 +107,7 @@ def test_the_multilevel_coarse_diagonals_of_a_mirrored_half_count_the_ghosts_cou
     cell instead, the blocks beside the plane miss those couplings (measured up to 32 % of a block's
     diagonal); M^-1 stays symmetric positive definite either way, so only this test sees it."""
     hs = pair_of_runs[True][0]
-    ml = hs.ppe.multilevel
+    ml = hs.ppe.preconditioner
     idx = np.nonzero(hs.particles.get("unknown") == 1)[0]
     A = assembled_matrix(hs)[0]
     ml.setup(hs.pairs)

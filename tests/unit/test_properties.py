@@ -133,7 +133,7 @@ numeric_fields = st.fixed_dictionaries({}, optional={
     "plate_contact": number(-0.1, 0.6), "plate_top_contact": number(-0.1, 0.6),
     "particle_contact": number(-0.1, 1.2), "dt_floor": number(-0.1, 1.2),
     "speed_limit": number(-1.0, 30.0),
-    "density_relaxation": number(-1.0, 3.0), "variant": st.sampled_from(["corrected", "standard", "x"]),
+    "density_relaxation": number(-1.0, 3.0), "kernel_gradient": st.sampled_from(["corrected", "standard", "x"]),
     "free_surface": st.sampled_from(["density", "divergence", "geometric", "density_open", "colour"]),
     "isolated_water": st.sampled_from(["error", "anchor", "ignore"]), "headroom": number(0.0, 5.0),
     "surface_pressure": st.sampled_from(["zero", "half_spacing", "hydrostatic"]),
