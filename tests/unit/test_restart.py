@@ -69,6 +69,7 @@ def assert_same_run(a, b):
     np.testing.assert_allclose(b.final["x"], a.final["x"], atol=1e-12)
 
 
+@pytest.mark.slow(seconds=35)  # long: the slow suite
 def test_a_run_killed_mid_write_is_readable_and_resumes_to_the_uninterrupted_series(tmp_path):
     """SIGKILL at an arbitrary moment (the writer flushes every 50 steps and snapshots every 0.1 s), then
     `--resume`: the probe series equal an uninterrupted run's within round-off."""

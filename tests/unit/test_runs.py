@@ -126,7 +126,8 @@ def _first_fluid(sim, count=1):
     # a fluid particle thrown 100 m away: the grid has no cell for it
     (lambda sim: _move(sim, _first_fluid(sim), (100.0, 0.4)), ParticleEscapeError, "position"),
     # all the water squeezed onto one point: the neighbour list needs far more pairs than were preallocated
-    (lambda sim: _move(sim, _first_fluid(sim, 10**6), (0.4, 0.4)), PairCapacityError, "neighbours"),
+    pytest.param(lambda sim: _move(sim, _first_fluid(sim, 10**6), (0.4, 0.4)), PairCapacityError, "neighbours",
+                 marks=pytest.mark.slow(seconds=25)),
 ])
 def test_a_run_that_goes_wrong_mid_run_keeps_its_checkpoints_and_resumes(tmp_path, fault, error, where):
     """A fault at step 30 stops the run with the named error (step and time in the message, where in its

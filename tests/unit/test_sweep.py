@@ -73,6 +73,7 @@ def _child(case, res, variant, out, arch=None):
     return json.loads([ln for ln in proc.stdout.splitlines() if ln.startswith("{")][-1])
 
 
+@pytest.mark.slow(seconds=25)  # long: the slow suite
 def test_f32_agrees_with_cpu_f64_on_still_water(tmp_path):
     """Still water, 2D, dx = 0.08 m, 2 s, each precision in its own process (the sweep's own runner). Stated
     tolerance: pressures within 1e-3 rho g d and positions within 1e-3 dx of the CPU-f64 run (measured on the

@@ -69,6 +69,7 @@ def report(label, T, Z):
               f"{100 * np.abs(e0).max():.1f} % unshifted; errors (%) {np.round(100 * e, 1).tolist()}")
 
 
+@pytest.mark.slow(seconds=90)  # long: the slow suite
 @pytest.mark.parametrize("n", [20, 40])
 def test_2d_front_within_ten_percent_of_martin_moyce(fronts, n):
     T, Z = fronts[n]
@@ -84,6 +85,7 @@ _PYSPH_SLOWS = pytest.mark.xfail(
     "digitisation of the same experiment; with the projection a/dx = 20 is within 7.3 %; see docs/stability.md")
 
 
+@pytest.mark.slow(seconds=90)  # long: the slow suite
 @pytest.mark.parametrize("n", [20, pytest.param(40, marks=_PYSPH_SLOWS)])
 def test_2d_front_within_ten_percent_of_koshizuka_oka_pysph_digitisation(fronts, n):
     T, Z = fronts[n]
@@ -91,12 +93,14 @@ def test_2d_front_within_ten_percent_of_koshizuka_oka_pysph_digitisation(fronts,
     assert np.abs(front_errors(T, Z, KO)).max() < 0.10
 
 
+@pytest.mark.slow(seconds=90)  # long: the slow suite
 @pytest.mark.parametrize("n", [20, 40])
 def test_2d_front_within_ten_percent_of_koshizuka_oka_dualsphysics_digitisation(fronts, n):
     T, Z = fronts[n]
     assert np.abs(front_errors(T, Z, KO_DSPH)).max() < 0.10    # measured 2.9 % (a/dx = 20), 4.4 % (40)
 
 
+@pytest.mark.slow(seconds=90)  # long: the slow suite
 @pytest.mark.xfail(strict=True, reason="with the projection preset the RMS front error over both experiments is "
                    "4.3 % at a/dx = 20 and 5.6 % at 40 (AMD EPYC): it no longer falls with dx (it did with "
                    "density_source); open in issue 25, docs/stability.md")

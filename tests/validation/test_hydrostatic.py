@@ -88,6 +88,7 @@ def corrected_2d():
     return Record(2, "corrected", 10.0)
 
 
+@pytest.mark.slow(seconds=70)  # long: the slow suite
 def test_2d_corrected_variant_meets_every_bound_for_ten_seconds(corrected_2d):
     b = report(corrected_2d, 0.5, 10.0)
     assert all(ok for ok, _ in b.values()), b
@@ -108,6 +109,7 @@ def test_2d_half_step_predictor_meets_every_bound_for_ten_seconds():
     assert all(ok for ok, _ in b.values()), b
 
 
+@pytest.mark.slow(seconds=15)  # long: the slow suite
 @pytest.mark.xfail(strict=True, reason="standard ISPH (plain kernel gradient) holds the top row up with half of "
                                         "gravity: it falls into the next and the PPE is left without a free surface "
                                         "(PressureSolveError at 0.07 s)")
@@ -149,6 +151,7 @@ def test_2d_still_water_meets_every_bound_with_dt_fixed_at_a_tenth_of_its_step()
     assert all(ok for ok, _ in b.values()), b
 
 
+@pytest.mark.slow(seconds=20)  # long: the slow suite
 @pytest.mark.parametrize("surface", ["zero", "half_spacing"])
 def test_the_surface_value_decides_whether_the_field_is_offset_by_half_a_spacing(surface):
     """At 20 spacings (dx = 0.04 m, d = 0.8 m) the surface particles sit dx/2 below the surface they represent:

@@ -31,7 +31,7 @@ def test_sensor_numbering_and_mirror():
     np.testing.assert_allclose(ys, [-0.3, -0.15, 0.0, 0.15, 0.3])
 
 
-@pytest.mark.parametrize("dx", [0.05, 0.8 / 12])
+@pytest.mark.parametrize("dx", [pytest.param(0.05, marks=pytest.mark.slow(seconds=20)), 0.8 / 12])
 def test_plate_geometry_keeps_the_clearance_and_the_layout(dx):
     sc = quiet(dim=3, dx=dx)
     d = build_particles(sc)
@@ -153,6 +153,7 @@ def test_a_strip_holds_water_at_its_underside_and_a_3d_plate_at_its_top_and_side
     assert quiet(dim=2, dx=0.1, plate_contact=0.0).numerics.plate_contact == 0.0
 
 
+@pytest.mark.slow(seconds=20)  # long: the slow suite
 @pytest.mark.parametrize("wall_wet", ["fluid", "contact"])
 def test_a_dry_plate_over_still_water_reads_zero_only_with_contact_walls(wall_wet):
     """At dx = 0.1 m the 3.75 cm gap is under 2h: the water's top layers lie in the plate's kernel. Walls that
@@ -174,6 +175,7 @@ def test_a_dry_plate_over_still_water_reads_zero_only_with_contact_walls(wall_we
         assert read["s13"] < -100.0
 
 
+@pytest.mark.slow(seconds=20)  # long: the slow suite
 @pytest.mark.parametrize("variant", ["corrected", pytest.param("standard", marks=[pytest.mark.slow(seconds=20),
     pytest.mark.xfail(
     strict=True, raises=AssertionError, reason="standard ISPH (the plain kernel gradient) does not hold the water "
@@ -198,6 +200,7 @@ def test_a_dry_plate_reads_nothing_before_the_first_wave_can_reach_it(preset, va
     assert worst < 0.01 * 1000 * 9.81 * 0.125, worst
 
 
+@pytest.mark.slow(seconds=15)  # long: the slow suite
 @pytest.mark.xfail(strict=True, raises=AssertionError,
                    reason="a plate touching still water reads +0.18 rho0 g dx/2 at dx = 0.05 m with the plate's "
                    "numerics (projection, the surface held at rho0 g dx/2; -0.53 with p = 0 there, -0.95 with "

@@ -199,6 +199,7 @@ def test_the_suite_demo_runs_quick_and_draws_every_chart(tmp_path):
         assert (tmp_path / f"{name}.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow(seconds=15)  # long: the slow suite
 @pytest.mark.parametrize("dim,bulk", [(2, 2.0), pytest.param(3, 3.0, marks=pytest.mark.slow)])  # 3D: 17 s
 def test_divergence_of_position_is_the_dimension_in_the_bulk_and_low_at_the_surface(dim, bulk):
     """div r = -sum_j V_j r_ij dW/dr (the "divergence" free-surface detector) on the still-water lattice:
@@ -240,6 +241,7 @@ def test_the_full_step_predictor_damps_a_standing_wave_and_the_half_step_predict
     assert abs(half["decay_per_period"]) < 0.01
 
 
+@pytest.mark.slow(seconds=15)  # long: the slow suite
 @pytest.mark.parametrize("dim", [2, pytest.param(3, marks=pytest.mark.slow)])
 def test_geometric_free_surface_detector_marks_the_reference_surface_of_still_water(dim):
     """free_surface="geometric" (open space within 1.5 dx, in the solver) on the still-water lattice: exactly the
@@ -327,6 +329,7 @@ def test_density_open_keeps_the_surface_under_a_plate_whose_air_gap_the_scan_can
     assert np.all(flags["density_open", 0.0] == 1)   # the scan alone: no open space found under the plate
 
 
+@pytest.mark.slow(seconds=20)  # long: the slow suite
 def test_the_step_jacobian_predicts_the_step_from_a_small_perturbation():
     """stability.step_jacobian on a 4 x 4 block of still water: J delta matches the change of one step from a
     random perturbation delta (positions 1e-6 m, velocities 1e-6 m / dt), to well under its own size, and the

@@ -103,6 +103,7 @@ def coarse_flume(tmp_path_factory):
 
 
 # the density source's coarse flume (about 100 s) is slow since the projection became the flume's default
+@pytest.mark.slow(seconds=130)  # long: the slow suite
 @pytest.mark.parametrize("preset", ["projection", pytest.param("density_source", marks=pytest.mark.slow(seconds=120))])
 def test_coarse_flume_period_wavelength_and_height(coarse_flume, preset):
     """The wave one wavelength from the paddle (measured to 14 s, AMD EPYC: H1 -1.0 % with the projection,
@@ -118,6 +119,7 @@ def test_coarse_flume_period_wavelength_and_height(coarse_flume, preset):
     assert abs(s["H_L1_error"]) < bound
 
 
+@pytest.mark.slow(seconds=130)  # long: the slow suite
 @pytest.mark.parametrize("preset", [
     pytest.param("density_source", marks=pytest.mark.slow(seconds=120)),
     pytest.param("projection", marks=pytest.mark.xfail(
