@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-ZHENG = "Zheng et al. 2014 (China Ocean Eng. 28)"
+ZHENG = "Zheng et al. 2014 (Trans. Nanjing Univ. Aero. Astro. 31(6))"
 
 
 @dataclass(frozen=True)

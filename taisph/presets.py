@@ -78,7 +78,7 @@ PRESETS = {
                 "(Sec. 2.4), Eq. 11 with gain 1, free surface by Eq. 20, the full-step predictor, no shifting, "
                 "no wall contact rule, no artificial viscosity, no hydrostatic consistency term; the paper "
                 "gives no time-step rule, so it takes the density_source preset's",
-        cites="Zheng et al. 2014 (China Ocean Eng. 28), Secs. 2.2-2.4, Eqs. 11, 18, 20",
+        cites="Zheng et al. 2014 (Trans. Nanjing Univ. Aero. Astro. 31(6)), Secs. 2.2-2.4, Eqs. 11, 18, 20",
         settings=dict(_EQ11, density_relaxation=1.0, pressure_gradient="symmetric", wall_rows="fluid",
                       predictor="full", shifting=0.0, wall_contact=0.0, plate_contact=0.0, plate_top_contact=0.0,
                       particle_contact=0.0, artificial_viscosity=0.0, hydrostatic_consistency=False,
