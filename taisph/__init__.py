@@ -16,6 +16,9 @@ def __getattr__(name):
     if name == "Simulation":
         from .simulation import Simulation
         return Simulation
+    if name == "study":   # parameter studies on Dask (taisph.studies)
+        from .studies import study
+        return study
     if name == "read_run":
         from .io import read_run
         return read_run

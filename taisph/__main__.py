@@ -99,6 +99,28 @@ def _vtk(args):
     return 0
 
 
+def _study(args) -> int:
+    from .studies import parse_value, parse_vary, study
+
+    vary = dict(parse_vary(v) for v in args.vary)
+    if len(vary) != len(args.vary):
+        raise ValueError("a parameter is given to --vary twice: give each once, with all its values")
+    fixed = {}
+    for item in args.set:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise ValueError(f"--set {item!r}: write NAME=VALUE")
+        fixed[name.strip()] = parse_value(value.strip())
+    for name, value in (("dim", args.dim), ("dx", args.dx), ("t_end", args.t_end)):
+        if value is not None:
+            fixed[name] = value
+    rows = study(args.scene, vary, out=args.out, fixed=fixed, workers=args.workers,
+                 threads_per_worker=args.threads_per_worker, scheduler=args.scheduler, progress=not args.quiet)
+    bad = [r for r in rows if r["status"] != "complete"]
+    print(f"{len(rows)} cases, {len(rows) - len(bad)} complete -> {args.out}/study.csv")
+    return 1 if bad else 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m taisph", description="taisph: projection ISPH wave flume")
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -142,6 +164,23 @@ def main(argv=None) -> int:
                    help="Taichi's kernel profiler over each case's timed steps: a table of time per kernel "
                         "(on stderr with --json); the profiler's timers add a little to every figure")
     b.set_defaults(func=_bench)
+    st = sub.add_parser("study", help="a parameter study on Dask: the scene over the product of --vary lists")
+    st.add_argument("scene", choices=list(scenes.SCENES))
+    st.add_argument("--vary", action="append", default=[], metavar="NAME=VALUES",
+                    help="a parameter and its values, V1,V2,... or START:STOP:STEP (stop included); several "
+                         "--vary make the full product")
+    st.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="a parameter held fixed in every case (any scene keyword or Numerics field)")
+    st.add_argument("--dim", type=int, choices=(2, 3), default=None)
+    st.add_argument("--dx", type=float, default=None, help="particle spacing (m)")
+    st.add_argument("--t-end", type=float, default=None, help="simulated time (s) of every case")
+    st.add_argument("--out", required=True, help="the study's directory")
+    st.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: cores / threads)")
+    st.add_argument("--threads-per-worker", type=int, default=1, help="CPU threads of each case")
+    st.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="a running Dask scheduler (tcp://host:8786) instead of a LocalCluster")
+    st.add_argument("--quiet", action="store_true", help="no progress lines")
+    st.set_defaults(func=_study)
     rd = sub.add_parser("render", help="PNG pictures of a run file's snapshot (needs pyvista, off screen)")
     rd.add_argument("run_file", metavar="RUN.h5")
     rd.add_argument("--time", type=float, default=None,
