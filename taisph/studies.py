@@ -10,8 +10,8 @@ Layout of DIR: `study.json` (the study's inputs, written before any compute, the
 (its row), `study.csv` (one row per case, rewritten as cases finish), `<figure>.png` charts of each figure
 against each varied parameter with error bars, and `summary.md`.
 
-A study run again on the same DIR keeps the cases whose run file is complete and whose scene is unchanged,
-and resumes the others from their last checkpoint (snapshots every t_end/20 by default). A case that stops with
+A study run again on the same DIR keeps the cases whose run file is complete (or stopped with a named error)
+and whose scene is unchanged, and resumes the others from their last checkpoint (snapshots every t_end/20 by default). A case that stops with
 a named error (taisph.errors) is recorded with the error and the time it reached, and the study goes on; a
 case whose process dies (a killed worker) is retried by Dask (`retries`), from its checkpoint.
 """
@@ -38,7 +38,9 @@ PLATE_FIGURES = (("plate_significant", "plate_significant_error", "plate mean of
                  ("sensor_impulse", "sensor_impulse_error", "sensors' impulse a wave (median)", "Pa s"),
                  ("uplift_significant", "uplift_significant_error", "significant uplift", "N"),
                  ("uplift_impulse", "uplift_impulse_error", "uplift impulse a wave", "N s"))
-COLUMNS = ("case", "status", "error", "t_reached", "t_end", "particles", "steps", "wall_s", "attempts")
+# a row: the case, its varied values, then these (resumed: continued from a checkpoint; kept: finished by an
+# earlier study of the same DIR and not run again; wall_s: this run of it), then the scene's figures
+COLUMNS = ("case", "status", "error", "t_reached", "t_end", "particles", "steps", "wall_s", "resumed", "kept")
 RETRIES = 2   # Dask reruns a case whose process died this many times (from its checkpoint)
 
 
@@ -216,7 +218,7 @@ def _case_main(scene_json: str, h5: str, threads: int) -> int:
 def _write_tables(out: pathlib.Path, cases: list, rows: dict, meta: dict):
     """study.csv and study.json as they stand (rows of the cases finished so far, in case order)."""
     names = list(cases[0]["params"]) if cases else []
-    extra = sorted({k for r in rows.values() for k in r} - set(COLUMNS) - set(names) - {"resumed"})
+    extra = sorted({k for r in rows.values() for k in r} - set(COLUMNS) - set(names))
     cols = ["case", *names, *[c for c in COLUMNS if c != "case"], *extra]
     tmp = out / "study.csv.tmp"
     with open(tmp, "w", newline="") as fh:
@@ -323,8 +325,10 @@ def study(scene: str, vary: dict, *, out, fixed: dict | None = None, workers: in
             js.write_text(text)
             h5.unlink(missing_ok=True)   # a changed scene starts over
         res = h5.with_suffix(".result.json")
-        if same and _status(h5) == "complete" and res.is_file():
-            rows[c["name"]] = dict(json.loads(res.read_text()), attempts=0)   # done before: kept
+        done = json.loads(res.read_text()) if same and res.is_file() else None
+        if done is not None and _status(h5) in ("complete", "error") and (
+                done["status"] == "complete" or done["status"].startswith("error")):
+            rows[c["name"]] = dict(done, kept=True)   # finished before (or stopped by a named error): kept
         else:
             todo.append((c, js, h5))
     _write_tables(out, cases, rows, meta)
@@ -345,11 +349,11 @@ def study(scene: str, vary: dict, *, out, fixed: dict | None = None, workers: in
             for fut in as_completed(futures):
                 c = futures[fut]
                 try:
-                    row = dict(fut.result(), attempts=1)
+                    row = dict(fut.result(), kept=False)
                 except Exception as e:   # the case's process died more often than the retries allow
                     row = dict(status=f"failed: {type(e).__name__}", error=str(e).splitlines()[0][:300],
                                t_reached=math.nan, t_end=c["scene"].t_end, particles=0, steps=0, wall_s=math.nan,
-                               attempts=retries + 1)
+                               resumed=False, kept=False)
                     failed += 1
                 rows[c["name"]] = row
                 _write_tables(out, cases, rows, meta)

@@ -68,7 +68,7 @@ def test_four_cases_on_two_workers_match_the_cases_run_one_by_one_and_a_rerun_ke
             assert np.array_equal(a, b), c["name"]
     stamp = {p: p.stat().st_mtime_ns for p in (tmp_path / "s" / "cases").glob("*.h5")}
     again = study("hydrostatic", vary, out=tmp_path / "s", fixed=FIXED, workers=2, progress=False)
-    assert [r["attempts"] for r in again] == [0] * 4    # kept, not run again
+    assert [r["kept"] for r in again] == [True] * 4    # not run again
     assert stamp == {p: p.stat().st_mtime_ns for p in (tmp_path / "s" / "cases").glob("*.h5")}
 
 
@@ -81,6 +81,9 @@ def test_a_case_that_stops_with_a_named_error_is_recorded_and_the_study_goes_on(
     assert first["t_reached"] < FIXED["t_end"]
     assert second["status"] == "complete"
     assert "RunawayError" in (tmp_path / "study.csv").read_text()
+    again = study("hydrostatic", {"speed_limit": [1e-9, 30.0]}, out=tmp_path, fixed=FIXED, workers=2,
+                  progress=False)
+    assert [r["kept"] for r in again] == [True, True]   # a named error is a result: not run again
 
 
 @pytest.mark.slow(seconds=90)
