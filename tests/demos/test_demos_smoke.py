@@ -51,6 +51,16 @@ def test_plate_convergence_demo(tmp_path):
     assert len(table["rows"]) == 2
 
 
+def test_plate_study_demo(tmp_path):
+    pytest.importorskip("dask.distributed", reason="the study runs on Dask: pip install -e .")
+    pytest.importorskip("matplotlib", reason="the charts need matplotlib: pip install -e '.[render]'")
+    out = json.loads(run_demo("plate_study.py", "--workers", "2", "--out", str(tmp_path / "ps"),
+                              cwd=tmp_path).splitlines()[-1])
+    assert set(out["verdicts"]) == {"0.125"} and 0.5 < out["verdicts"]["0.125"]["crest_ratio"] < 0.6
+    for name in ("summary.md", "uplift_impulse.png", "H0.125/study.csv"):
+        assert (tmp_path / "ps" / name).stat().st_size > 0, name
+
+
 def test_speed_vs_accuracy_demo(tmp_path):
     pytest.importorskip("matplotlib", reason="the charts need matplotlib: pip install -e '.[render]'")
     run_demo("speed_vs_accuracy.py", "--out", str(tmp_path / "s"), cwd=tmp_path)

@@ -1,0 +1,150 @@
+"""The plate's loads against its clearance and the wave height: a parameter study on Dask (taisph.studies).
+
+    python demos/plate_study.py                   # 2D strip, dx = 5 cm, 12 s, s/H = 0.1-0.8, H = 0.125 and 0.1 m
+    python demos/plate_study.py --dim 3 --dx 0.1  # the 3D plate
+    python demos/plate_study.py --scheduler tcp://HOST:8786   # the same cases on a running Dask cluster
+
+The case of Sec. 3.2 of Zheng et al. (2014) (T = 1.4 s, depth 0.8 m, a 0.75 m plate 3 m from the paddle) with
+its underside s above still water, s/H in --ratios, for each wave height in --heights: one study per height
+(DIR/H<h>/, its study.csv, charts and summary.md), then the uplift impulse a wave and the significant uplift
+against s/H for every height (DIR/uplift_impulse.png, DIR/uplift_significant.png) and DIR/summary.md, which
+sets the runs beside what physics requires: the loads fall as the clearance grows and vanish once the crest no
+longer reaches the plate, at s = the crest elevation (Stokes' second order: H/2 + (k H^2 / 16) cosh kd
+(2 + cosh 2kd) / sinh^3 kd, 0.54 H here). A plate at s = 0 (its underside at still water) is refused by the
+scene, so s/H starts above 0.
+"""
+import argparse
+import json
+import math
+import pathlib
+import sys
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from taisph.studies import study  # noqa: E402
+from taisph.waves import wavenumber  # noqa: E402
+
+DEPTH, PERIOD, G = 0.8, 1.4, 9.81
+LOADS = (("uplift_impulse", "uplift_impulse_error", "uplift impulse a wave", "N s"),
+         ("uplift_significant", "uplift_significant_error", "significant uplift", "N"))
+
+
+def crest(H: float) -> float:
+    """Stokes' second-order crest elevation (m) of the case's wave of height H."""
+    k = wavenumber(PERIOD, DEPTH, G)
+    kd = k * DEPTH
+    return H / 2 + k * H * H / 16 * math.cosh(kd) * (2 + math.cosh(2 * kd)) / math.sinh(kd) ** 3
+
+
+def parse(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--dim", type=int, choices=(2, 3), default=2)
+    ap.add_argument("--dx", type=float, default=None, help="particle spacing (m); default 0.05 (2D), 0.1 (3D)")
+    ap.add_argument("--t-end", type=float, default=12.0, help="simulated time (s) of every case")
+    ap.add_argument("--ratios", default="0.1,0.2,0.3,0.5,0.8", help="clearances s/H, comma-separated, each > 0")
+    ap.add_argument("--heights", default="0.125,0.1", help="wave heights H (m), comma-separated")
+    ap.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: the cores)")
+    ap.add_argument("--scheduler", default=None, help="a running Dask scheduler's address instead")
+    ap.add_argument("--out", default="runs/plate_study", help="output directory")
+    ap.add_argument("--smoke", action="store_true", help="two tiny cases for 0.3 s: checks that the demo runs end "
+                    "to end (its figures mean nothing)")
+    a = ap.parse_args(argv)
+    try:
+        a.ratios = [float(v) for v in a.ratios.split(",")]
+        a.heights = [float(v) for v in a.heights.split(",")]
+    except ValueError:
+        ap.error("--ratios and --heights are comma-separated numbers")
+    if not all(r > 0 for r in a.ratios):
+        ap.error("--ratios: every s/H must be > 0 (the scene refuses a plate at or below still water)")
+    if not all(h > 0 for h in a.heights):
+        ap.error("--heights: every H must be > 0 (m)")
+    if a.smoke:
+        a.dx, a.t_end, a.ratios, a.heights = 0.1, 0.3, [0.3, 0.8], [0.125]
+    if a.dx is None:
+        a.dx = 0.05 if a.dim == 2 else 0.1
+    return a
+
+
+def _load(row, name):
+    """A load of a case's row; no impact found (NaN) is no load."""
+    v = row.get(name, math.nan) if row["status"] == "complete" else math.nan
+    return 0.0 if row["status"] == "complete" and not math.isfinite(v) else v
+
+
+def main(argv=None) -> int:
+    a = parse(argv)
+    out = pathlib.Path(a.out)
+    results = {}
+    for H in a.heights:
+        clearances = [round(r * H, 10) for r in a.ratios]
+        rows = study("plate_impact", {"clearance": clearances}, out=out / f"H{H:g}",
+                     fixed=dict(dim=a.dim, dx=a.dx, H=H, t_end=a.t_end), workers=a.workers, scheduler=a.scheduler)
+        results[H] = [dict(row, ratio=r) for row, r in zip(rows, a.ratios)]
+    verdicts = {}
+    for H, rows in results.items():
+        reach = crest(H) / H
+        loads = [_load(r, "uplift_impulse") for r in rows]
+        errs = [r.get("uplift_impulse_error", math.nan) for r in rows]
+        falls = all(loads[i + 1] <= loads[i] + 2 * (np.nan_to_num(errs[i]) + np.nan_to_num(errs[i + 1]))
+                    for i in range(len(loads) - 1) if math.isfinite(loads[i]) and math.isfinite(loads[i + 1]))
+        beyond = [ld for r, ld in zip(rows, loads) if r["ratio"] > reach and math.isfinite(ld)]
+        verdicts[H] = dict(crest_ratio=reach, falls_with_clearance=bool(falls),
+                           vanishes_beyond_crest=bool(beyond) and all(ld == 0.0 for ld in beyond),
+                           cases_beyond_crest=len(beyond))
+    files = _charts(out, results, a)
+    _summary(out, results, verdicts, files, a)
+    print(json.dumps(dict(verdicts=verdicts, files=[str(f) for f in files])))
+    return 0 if all(r["status"] == "complete" for rows in results.values() for r in rows) else 1
+
+
+def _charts(out, results, a):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    files = []
+    for name, err, label, unit in LOADS:
+        fig, ax = plt.subplots(figsize=(6.5, 4.2))
+        for H, rows in results.items():
+            x = [r["ratio"] for r in rows]
+            y = [_load(r, name) for r in rows]
+            e = [np.nan_to_num(r.get(err, math.nan)) for r in rows]
+            line = ax.errorbar(x, y, yerr=e, marker="o", capsize=3, label=f"H = {H:g} m")
+            ax.axvline(crest(H) / H, ls=":", color=line[0].get_color(), lw=1)
+        ax.set_xlabel("clearance s / H (dotted: the second-order crest)")
+        ax.set_ylabel(f"{label} ({unit})")
+        ax.set_title(f"plate_impact {a.dim}D, dx = {a.dx:g} m, {a.t_end:g} s")
+        ax.grid(alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        path = out / f"{name}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        files.append(path)
+    return files
+
+
+def _summary(out, results, verdicts, files, a):
+    lines = [f"# The plate's loads against clearance: plate_impact {a.dim}D, dx = {a.dx:g} m, {a.t_end:g} s", "",
+             "| H (m) | s/H | s (m) | status | uplift impulse a wave (N s) | significant uplift (N) | wall (s) |",
+             "|---|---|---|---|---|---|---|"]
+    for H, rows in results.items():
+        for r in rows:
+            lines.append(f"| {H:g} | {r['ratio']:g} | {r['clearance']:g} | {r['status']} | "
+                         f"{_load(r, 'uplift_impulse'):.4g} ± {r.get('uplift_impulse_error', math.nan):.2g} | "
+                         f"{_load(r, 'uplift_significant'):.4g} ± {r.get('uplift_significant_error', math.nan):.2g} | "
+                         f"{r['wall_s']:.0f} |")
+    lines += ["", "Against physics (a load of a case with no impact found is 0):", ""]
+    for H, v in verdicts.items():
+        lines.append(f"- H = {H:g} m: the crest reaches s/H = {v['crest_ratio']:.3f}; the uplift impulse "
+                     f"{'falls' if v['falls_with_clearance'] else 'does NOT fall'} with the clearance (within two "
+                     f"standard errors); beyond the crest ({v['cases_beyond_crest']} cases) it "
+                     f"{'vanishes' if v['vanishes_beyond_crest'] else 'does NOT vanish' if v['cases_beyond_crest'] else 'is not tested'}.")
+    lines += ["", "Charts: " + ", ".join(f.name for f in files)]
+    (out / "summary.md").write_text("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
