@@ -4,6 +4,7 @@ peak memory and error against its known answer; writes DIR/sweep.csv, DIR/speed_
 wall time, log-log, the Pareto front marked), DIR/cg_iterations.png and DIR/summary.md.
 
     python demos/speed_vs_accuracy.py [--out runs/sweep] [--quick] [--cases ...] [--variants ...] [--threads N]
+    python demos/speed_vs_accuracy.py --scheduler tcp://HOST:8786 --workers 4   # the cases on a Dask cluster
     python demos/speed_vs_accuracy.py --chart-only --out DIR   # redraw from DIR/sweep.csv
 
 The full sweep (3 cases x 4 resolutions x the 14 variants, less the two that are each scene's defaults: 144
@@ -53,6 +54,9 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=None, help="CPU threads per run (default: every core)")
     ap.add_argument("--chart-only", action="store_true", help="redraw the charts and summary from DIR/sweep.csv")
     ap.add_argument("--append", action="store_true", help="add these runs to the rows already in DIR/sweep.csv")
+    ap.add_argument("--workers", type=int, default=1, help="Dask workers running cases side by side (default 1: "
+                    "each case timed alone; more share the cores and their wall times)")
+    ap.add_argument("--scheduler", default=None, help="a running Dask scheduler's address instead of a LocalCluster")
     ap.add_argument("--smoke", action="store_true", help="one coarse still-water run of the default variant: checks "
                                                          "that the sweep runs and charts end to end")
     args = ap.parse_args(argv)
@@ -71,7 +75,7 @@ def main(argv=None):
         cases = args.cases or [c for c in S.RESOLUTIONS if res[c]]
         variants = args.variants or (S.QUICK_VARIANTS if args.quick else tuple(S.VARIANTS))
         rows = S.sweep(out, cases=cases, variants=variants, resolutions=res, threads=args.threads,
-                       front_reference=ref, append=args.append)
+                       front_reference=ref, append=args.append, workers=args.workers, scheduler=args.scheduler)
     r0 = rows[0]
     title = (f"taisph, {r0['machine']}, arch {r0['arch']}, {int(r0['threads'])} threads, "
              f"{datetime.date.today().isoformat()}")

@@ -296,6 +296,35 @@ def _summary(out: pathlib.Path, meta: dict, cases: list, rows: dict, charts: lis
     (out / "summary.md").write_text("\n".join(lines) + "\n")
 
 
+def on_dask(calls, *, workers: int | None = None, threads_per_worker: int = 1, scheduler: str | None = None,
+            retries: int = RETRIES, progress: bool = True):
+    """Run each (key, function, args) of `calls` as a Dask task and yield (key, result) as each finishes, the
+    result being the exception where the task failed more often than `retries` allows. On `scheduler` (an
+    address) or else on a LocalCluster of `workers` processes (default: the cores over threads_per_worker),
+    started and closed here; its dashboard address is printed when `progress`."""
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler is None:
+        n = workers or max(1, (os.cpu_count() or 1) // threads_per_worker)
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
+    client = Client(scheduler or cluster)
+    try:
+        link = getattr(client, "dashboard_link", None)
+        if progress and link:
+            print(f"[study] Dask dashboard: {link}", file=sys.stderr)
+        futures = {client.submit(fn, *args, key=key, pure=False, retries=retries): key for key, fn, args in calls}
+        for fut in as_completed(futures):
+            try:
+                yield futures[fut], fut.result()
+            except Exception as e:
+                yield futures[fut], e
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
 def study(scene: str, vary: dict, *, out, fixed: dict | None = None, workers: int | None = None,
           threads_per_worker: int = 1, scheduler: str | None = None, progress: bool = True,
           retries: int = RETRIES) -> list[dict]:
@@ -304,8 +333,6 @@ def study(scene: str, vary: dict, *, out, fixed: dict | None = None, workers: in
     LocalCluster of `workers` processes, default the cores over threads_per_worker, started and closed here)
     that runs its simulation in its own process with `threads_per_worker` threads. Returns the rows in case
     order. Bad input is refused before anything is written or started."""
-    from dask.distributed import Client, LocalCluster, as_completed
-
     fixed = dict(fixed or {})
     if not (isinstance(threads_per_worker, int) and threads_per_worker >= 1):
         raise ValueError(f"threads_per_worker={threads_per_worker!r} must be a whole number >= 1")
@@ -333,40 +360,27 @@ def study(scene: str, vary: dict, *, out, fixed: dict | None = None, workers: in
             todo.append((c, js, h5))
     _write_tables(out, cases, rows, meta)
     if todo:
-        cluster = None
-        if scheduler is None:
-            n = workers or max(1, (os.cpu_count() or 1) // threads_per_worker)
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
-        client = Client(scheduler or cluster)
-        try:
-            link = getattr(client, "dashboard_link", None)
-            if progress and link:
-                print(f"[study] Dask dashboard: {link}", file=sys.stderr)
-            t0 = time.perf_counter()
-            futures = {client.submit(run_case, str(js), str(h5), threads_per_worker, key=f"case-{c['name']}",
-                                     pure=False, retries=retries): c for c, js, h5 in todo}
-            failed = 0
-            for fut in as_completed(futures):
-                c = futures[fut]
-                try:
-                    row = dict(fut.result(), kept=False)
-                except Exception as e:   # the case's process died more often than the retries allow
-                    row = dict(status=f"failed: {type(e).__name__}", error=str(e).splitlines()[0][:300],
-                               t_reached=math.nan, t_end=c["scene"].t_end, particles=0, steps=0, wall_s=math.nan,
-                               resumed=False, kept=False)
-                    failed += 1
-                rows[c["name"]] = row
-                _write_tables(out, cases, rows, meta)
-                if progress:
-                    done = sum(1 for cc, _, _ in todo if cc["name"] in rows)
-                    el = time.perf_counter() - t0
-                    eta = el * (len(todo) - done) / done if done else math.inf
-                    print(f"[study] {done}/{len(todo)} done, {len(todo) - done} running or queued, {failed} failed; "
-                          f"{c['name']}: {row['status']}; ETA {eta:.0f} s", file=sys.stderr)
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+        calls = [(f"case-{c['name']}", run_case, (str(js), str(h5), threads_per_worker)) for c, js, h5 in todo]
+        by_key = {f"case-{c['name']}": c for c, _, _ in todo}
+        t0, failed = time.perf_counter(), 0
+        for key, result in on_dask(calls, workers=workers, threads_per_worker=threads_per_worker,
+                                   scheduler=scheduler, retries=retries, progress=progress):
+            c = by_key[key]
+            if isinstance(result, BaseException):   # the case's process died more often than the retries allow
+                row = dict(status=f"failed: {type(result).__name__}", error=str(result).splitlines()[0][:300],
+                           t_reached=math.nan, t_end=c["scene"].t_end, particles=0, steps=0, wall_s=math.nan,
+                           resumed=False, kept=False)
+                failed += 1
+            else:
+                row = dict(result, kept=False)
+            rows[c["name"]] = row
+            _write_tables(out, cases, rows, meta)
+            if progress:
+                done = sum(1 for cc, _, _ in todo if cc["name"] in rows)
+                el = time.perf_counter() - t0
+                eta = el * (len(todo) - done) / done if done else math.inf
+                print(f"[study] {done}/{len(todo)} done, {len(todo) - done} running or queued, {failed} failed; "
+                      f"{c['name']}: {row['status']}; ETA {eta:.0f} s", file=sys.stderr)
     charts = _charts(out, cases, rows)
     _summary(out, meta, cases, rows, charts)
     return [dict(case=c["name"], **c["params"], **rows[c["name"]]) for c in cases if c["name"] in rows]

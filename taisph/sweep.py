@@ -188,10 +188,15 @@ def machine() -> str:
 
 def sweep(out, *, cases=tuple(RESOLUTIONS), variants=tuple(VARIANTS), resolutions: dict | None = None,
           threads: int | None = None, front_reference: np.ndarray | None = None, append: bool = False,
-          log=print) -> list[dict]:
-    """Run every case x resolution x variant, each in its own process; write out/sweep.csv as rows finish
-    (a killed sweep keeps what it measured) and return the rows. `append` keeps the rows already in
-    out/sweep.csv (a later variant added to an earlier sweep; the chart then mixes two sessions' timings)."""
+          log=print, workers: int = 1, scheduler: str | None = None) -> list[dict]:
+    """Run every case x resolution x variant, each in its own process, as tasks of the study engine
+    (taisph.studies.on_dask: a LocalCluster of `workers`, or `scheduler`); write out/sweep.csv as rows finish
+    (a killed sweep keeps what it measured; rows in the sweep's order) and return the rows. One worker (the
+    default) times each case alone, which the chart of error against wall time needs; more workers share the
+    cores and their wall times with it. `append` keeps the rows already in out/sweep.csv (a later variant added
+    to an earlier sweep; the chart then mixes two sessions' timings)."""
+    from .studies import on_dask
+
     resolutions = RESOLUTIONS if resolutions is None else resolutions
     for c in cases:
         if c not in RESOLUTIONS:
@@ -205,6 +210,7 @@ def sweep(out, *, cases=tuple(RESOLUTIONS), variants=tuple(VARIANTS), resolution
     where = machine()
     env = dict(os.environ)
     env.setdefault("TAISPH_KERNEL_CACHE", str(out / "kernel_cache"))  # compile each kernel once for the sweep
+    calls = []
     for case in cases:
         for res in resolutions[case]:
             for variant in variants:
@@ -213,23 +219,34 @@ def sweep(out, *, cases=tuple(RESOLUTIONS), variants=tuple(VARIANTS), resolution
                 cmd = [sys.executable, "-m", "taisph.sweep", "run", case, repr(res), variant, str(out / "runs")]
                 if threads:
                     cmd += ["--threads", str(threads)]
-                proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
-                lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
-                if proc.returncode != 0 or not lines:
-                    raise RuntimeError(f"sweep run {case} {res} {variant} failed (exit {proc.returncode}):\n"
-                                       f"{proc.stderr[-2000:]}")
-                row = json.loads(lines[-1])
-                try:
-                    row["error"] = error_of(row, front_reference)
-                except (ValueError, KeyError, IndexError) as e:  # the run is too short or coarse to analyse
-                    row["error"], row["status"] = math.nan, f"not analysable: {e}"[:120]
-                row["machine"] = where
-                rows.append(row)
-                write_csv(out / "sweep.csv", rows)
-                log(f"{case:12s} {res:<7g} {variant:13s} {row['status']:22s} error {row['error']:.4g}  "
-                    f"{row['wall_s']:7.1f} s  {row['particle_steps_per_s']:.3g} p-steps/s  "
-                    f"{row['cg_iters_mean']:.1f} CG  {row['peak_rss_mb']:.0f} MB")
+                calls.append((f"sweep-{len(calls)}-{case}-{res:g}-{variant.replace(' ', '_')}", _run_command,
+                              (cmd, env)))
+    order = {key: k for k, (key, _, _) in enumerate(calls)}
+    kept, done = list(rows), {}
+    for key, row in on_dask(calls, workers=workers, scheduler=scheduler, retries=0, progress=False):
+        if isinstance(row, BaseException):
+            raise row
+        try:
+            row["error"] = error_of(row, front_reference)
+        except (ValueError, KeyError, IndexError) as e:  # the run is too short or coarse to analyse
+            row["error"], row["status"] = math.nan, f"not analysable: {e}"[:120]
+        row["machine"] = where
+        done[key] = row
+        rows = kept + [done[k] for k in sorted(done, key=order.get)]
+        write_csv(out / "sweep.csv", rows)
+        log(f"{row['case']:12s} {row['resolution']:<7g} {row['variant']:13s} {row['status']:22s} error "
+            f"{row['error']:.4g}  {row['wall_s']:7.1f} s  {row['particle_steps_per_s']:.3g} p-steps/s  "
+            f"{row['cg_iters_mean']:.1f} CG  {row['peak_rss_mb']:.0f} MB")
     return rows
+
+
+def _run_command(cmd: list, env: dict) -> dict:
+    """One sweep run in its own process (a Dask task): its row, or RuntimeError with the process's stderr."""
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
+    if proc.returncode != 0 or not lines:
+        raise RuntimeError(f"sweep run {' '.join(cmd[4:7])} failed (exit {proc.returncode}):\n{proc.stderr[-2000:]}")
+    return json.loads(lines[-1])
 
 
 def write_csv(path, rows):
