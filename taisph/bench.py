@@ -144,6 +144,7 @@ def run_case(n_target: int, steps: int, warmup: int = 2, preconditioner: str = "
         ms_pressure=1e3 * statistics.mean(r["wall_pressure"] for r in rows),
         ppe_share=sum(r["wall_pressure"] for r in rows) / wall,
         cg_iters_mean=statistics.mean(r["cg_iters"] for r in rows),
+        density_cg_mean=statistics.mean(r["density_cg"] for r in rows),   # the projection's second solve
         particle_steps_per_s=sim.n * steps / wall,
         pairs_per_particle=sim.pairs.n_pairs / sim.n,
         cg_iter_ms=1e3 * t_iter, cg_iter_bytes=nbytes,

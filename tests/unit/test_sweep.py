@@ -135,7 +135,7 @@ def test_memory_breakdown_counts_every_particle_field(backend):
     assert direct["total"] == pytest.approx(per["total"] - per["candidate_list"])
 
 
-@pytest.mark.slow  # one 3D benchmark process (kernel compilation dominates), about a minute on 2 cores
+@pytest.mark.slow(seconds=60)  # one 3D benchmark process (kernel compilation dominates)
 def test_bench_profile_lists_the_step_kernels_on_stderr_and_keeps_stdout_json():
     """`python -m taisph bench --profile --json`: Taichi's kernel table for the timed steps goes to stderr, naming
     the CG matvec, the assembly and the cell walk with their launch counts; stdout keeps one JSON object a case."""
@@ -151,9 +151,11 @@ def test_bench_profile_lists_the_step_kernels_on_stderr_and_keeps_stdout_json():
     names = " ".join(table)
     for kernel in ("_matvec_dot", "assemble", "_cells_pass", "correction"):
         assert kernel in names, (kernel, names[:500])
-    # every CG iteration launches the matvec once: the table covers the two timed steps exactly (not the
+    # every CG iteration (of both solves of the projection) launches the matvec once: the table covers the two
+    # timed steps exactly (not the
     # warm-up, not the bench's own CG-iteration timing after them)
     matvec = next(line for name, line in table.items() if name.startswith("_matvec_dot") and "range_for" in name)
     launches = int(matvec.split("x |")[0].split()[-1])
-    assert launches == round(2 * rows[0]["cg_iters_mean"]) > 0, (launches, rows[0]["cg_iters_mean"])
+    per_step = rows[0]["cg_iters_mean"] + rows[0]["density_cg_mean"]   # the pressure and the density solves
+    assert launches == round(2 * per_step) > 0, (launches, rows[0]["cg_iters_mean"], rows[0]["density_cg_mean"])
     assert "kernel profile" not in res.stdout
