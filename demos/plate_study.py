@@ -49,6 +49,7 @@ def parse(argv=None):
     ap.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: the cores)")
     ap.add_argument("--scheduler", default=None, help="a running Dask scheduler's address instead")
     ap.add_argument("--out", default="runs/plate_study", help="output directory")
+    ap.add_argument("--resume", action="store_true", help="continue the studies in --out (complete cases kept)")
     ap.add_argument("--smoke", action="store_true", help="two tiny cases for 0.3 s: checks that the demo runs end "
                     "to end (its figures mean nothing)")
     a = ap.parse_args(argv)
@@ -81,7 +82,8 @@ def main(argv=None) -> int:
     for H in a.heights:
         clearances = [round(r * H, 10) for r in a.ratios]
         rows = study("plate_impact", {"clearance": clearances}, out=out / f"H{H:g}",
-                     fixed=dict(dim=a.dim, dx=a.dx, H=H, t_end=a.t_end), workers=a.workers, scheduler=a.scheduler)
+                     fixed=dict(dim=a.dim, dx=a.dx, H=H, t_end=a.t_end), workers=a.workers, scheduler=a.scheduler,
+                     resume=a.resume)
         results[H] = [dict(row, ratio=r) for row, r in zip(rows, a.ratios)]
     verdicts = {}
     for H, rows in results.items():

@@ -115,7 +115,8 @@ def _study(args) -> int:
         if value is not None:
             fixed[name] = value
     rows = study(args.scene, vary, out=args.out, fixed=fixed, workers=args.workers,
-                 threads_per_worker=args.threads_per_worker, scheduler=args.scheduler, progress=not args.quiet)
+                 threads_per_worker=args.threads_per_worker, scheduler=args.scheduler, progress=not args.quiet,
+                 resume=args.resume)
     bad = [r for r in rows if r["status"] != "complete"]
     print(f"{len(rows)} cases, {len(rows) - len(bad)} complete -> {args.out}/study.csv")
     return 1 if bad else 0
@@ -179,6 +180,8 @@ def main(argv=None) -> int:
     st.add_argument("--threads-per-worker", type=int, default=1, help="CPU threads of each case")
     st.add_argument("--scheduler", default=None, metavar="ADDRESS",
                     help="a running Dask scheduler (tcp://host:8786) instead of a LocalCluster")
+    st.add_argument("--resume", action="store_true", help="continue the study in --out: keep its complete cases, "
+                    "resume the others from their last checkpoint")
     st.add_argument("--quiet", action="store_true", help="no progress lines")
     st.set_defaults(func=_study)
     rd = sub.add_parser("render", help="PNG pictures of a run file's snapshot (needs pyvista, off screen)")

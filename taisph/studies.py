@@ -10,7 +10,7 @@ Layout of DIR: `study.json` (the study's inputs, written before any compute, the
 (its row), `study.csv` (one row per case, rewritten as cases finish), `<figure>.png` charts of each figure
 against each varied parameter with error bars, and `summary.md`.
 
-A study run again on the same DIR keeps the cases whose run file is complete (or stopped with a named error)
+A study run again on the same DIR with `resume=True` (`--resume`) keeps the cases whose run file is complete (or stopped with a named error)
 and whose scene is unchanged, and resumes the others from their last checkpoint (snapshots every t_end/20 by default). A case that stops with
 a named error (taisph.errors) is recorded with the error and the time it reached, and the study goes on; a
 case whose process dies (a killed worker) is retried by Dask (`retries`), from its checkpoint.
@@ -327,12 +327,13 @@ def on_dask(calls, *, workers: int | None = None, threads_per_worker: int = 1, s
 
 def study(scene: str, vary: dict, *, out, fixed: dict | None = None, workers: int | None = None,
           threads_per_worker: int = 1, scheduler: str | None = None, progress: bool = True,
-          retries: int = RETRIES) -> list[dict]:
+          retries: int = RETRIES, resume: bool = False) -> list[dict]:
     """Run `scene` over the product of `vary` ({parameter: values}), `fixed` ({parameter: value}, e.g. dx, dim,
     t_end) in every case, into DIR `out`. Each case is a Dask task on `scheduler` (an address; None: a
     LocalCluster of `workers` processes, default the cores over threads_per_worker, started and closed here)
     that runs its simulation in its own process with `threads_per_worker` threads. Returns the rows in case
-    order. Bad input is refused before anything is written or started."""
+    order. Bad input is refused before anything is written or started. A DIR that already holds a study's
+    cases is continued only with `resume=True` (complete cases kept, the others resumed from their checkpoint)."""
     fixed = dict(fixed or {})
     if not (isinstance(threads_per_worker, int) and threads_per_worker >= 1):
         raise ValueError(f"threads_per_worker={threads_per_worker!r} must be a whole number >= 1")
@@ -340,6 +341,9 @@ def study(scene: str, vary: dict, *, out, fixed: dict | None = None, workers: in
         raise ValueError(f"workers={workers!r} must be a whole number >= 1 or None (the cores)")
     cases = plan(scene, vary, fixed)
     out = pathlib.Path(out)
+    if not resume and any((out / "cases").glob("*.json")):
+        raise ValueError(f"{out} already holds a study's cases: give resume=True (--resume) to continue it, "
+                         f"keeping its complete cases, or another directory")
     (out / "cases").mkdir(parents=True, exist_ok=True)
     meta = dict(scene=scene, vary=vary, fixed=fixed, threads_per_worker=threads_per_worker)
     rows = {}

@@ -67,7 +67,9 @@ def test_four_cases_on_two_workers_match_the_cases_run_one_by_one_and_a_rerun_ke
         for a, b in zip(_final(h5), _final(tmp_path / "s" / "cases" / f"{c['name']}.h5")):
             assert np.array_equal(a, b), c["name"]
     stamp = {p: p.stat().st_mtime_ns for p in (tmp_path / "s" / "cases").glob("*.h5")}
-    again = study("hydrostatic", vary, out=tmp_path / "s", fixed=FIXED, workers=2, progress=False)
+    with pytest.raises(ValueError, match="already holds a study's cases: give resume=True"):
+        study("hydrostatic", vary, out=tmp_path / "s", fixed=FIXED, workers=2, progress=False)
+    again = study("hydrostatic", vary, out=tmp_path / "s", fixed=FIXED, workers=2, progress=False, resume=True)
     assert [r["kept"] for r in again] == [True] * 4    # not run again
     assert stamp == {p: p.stat().st_mtime_ns for p in (tmp_path / "s" / "cases").glob("*.h5")}
 
@@ -82,7 +84,7 @@ def test_a_case_that_stops_with_a_named_error_is_recorded_and_the_study_goes_on(
     assert second["status"] == "complete"
     assert "RunawayError" in (tmp_path / "study.csv").read_text()
     again = study("hydrostatic", {"speed_limit": [1e-9, 30.0]}, out=tmp_path, fixed=FIXED, workers=2,
-                  progress=False)
+                  progress=False, resume=True)
     assert [r["kept"] for r in again] == [True, True]   # a named error is a result: not run again
 
 
