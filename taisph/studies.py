@@ -44,8 +44,16 @@ COLUMNS = ("case", "status", "error", "t_reached", "t_end", "particles", "steps"
 RETRIES = 2   # Dask reruns a case whose process died this many times (from its checkpoint)
 
 
+UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0, "ms": 1e-3, "s": 1.0}   # --vary suffixes, to SI (m, s)
+_WITH_UNIT = re.compile(r"^([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)(mm|cm|ms|m|s)$")
+
+
 def parse_value(text: str):
-    """A --vary value: an int, else a float, else the string itself (a preset's or an absorber's name)."""
+    """A --vary value: a number with a unit suffix (UNITS: 25mm, 3.5cm, 1.4s) in SI, an int, a float, else the
+    string itself (a preset's or an absorber's name)."""
+    m = _WITH_UNIT.match(text)
+    if m:
+        return round(float(m.group(1)) * UNITS[m.group(2)], 12)
     for kind in (int, float):
         try:
             return kind(text)
@@ -158,9 +166,15 @@ def _figures(run) -> dict:
         s = plate_summary(run)
     except (ValueError, IndexError, KeyError) as e:   # too short a run: no impact to analyse
         s = {"_note": str(e)}
-    for name, err, _, _ in PLATE_FIGURES:
+    for name, err, _, _ in PLATE_FIGURES + (("plate_significant_filtered", "plate_significant_filtered_error",
+                                             "", ""),):
         out[name] = float(s.get(name, math.nan))
         out[err] = float(s.get(err, math.nan))
+    # the peaks' support: the waves analysed, the sensors' impact duration against the time the wetting front
+    # takes to cross a sensor's support 2h (where they agree the peaks are set by dx), and whether the largest
+    # step resolves a peak over impact.PEAK_DURATION
+    out.update(waves=int(s.get("windows", 0)), duration=float(s.get("duration", math.nan)),
+               support_time=float(s.get("support_time", math.nan)), peak_resolved=bool(s.get("peak_resolved", False)))
     if "_note" in s:
         out["figures_note"] = s["_note"]
     return out

@@ -25,6 +25,8 @@ def test_vary_takes_lists_and_ranges_and_refuses_what_it_cannot_read():
     assert parse_vary("depth=0.4,0.5") == ("depth", [0.4, 0.5])
     assert parse_vary("preset=projection,zheng2014") == ("preset", ["projection", "zheng2014"])
     assert parse_vary("clearance=0:0.1:0.05") == ("clearance", [0.0, 0.05, 0.1])
+    assert parse_vary("clearance=25mm,3.75cm,0.1m") == ("clearance", [0.025, 0.0375, 0.1])
+    assert parse_vary("T=1400ms,1.6s") == ("T", [1.4, 1.6])
     for bad, match in (("depth", "NAME=V1,V2"), ("depth=", "NAME=V1,V2"), ("depth=1,,2", "empty value"),
                        ("depth=1,1", "repeated"), ("depth=0:1", "three numbers"), ("depth=1:0:0.1", "STEP > 0")):
         with pytest.raises(ValueError, match=match):
