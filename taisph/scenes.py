@@ -4,8 +4,8 @@ from __future__ import annotations
 import math
 
 from .presets import DEFAULT_PRESET, preset as _preset
-from .scene import (LATTICE_TOL, resolve_aliases, DampingZone, FluidBlock, Material, ForceGauge, Numerics, PressureProbe, Scene, Sensor,
-                    Slope, SolidBox, SurgeFront, Tank, WaveGauge, WaveMaker, whole_spacings)
+from .scene import (LATTICE_TOL, DampingZone, FluidBlock, ForceGauge, Material, Numerics, PressureProbe, Scene,
+                    Sensor, Slope, SolidBox, SurgeFront, Tank, WaveGauge, WaveMaker, resolve_aliases, whole_spacings)
 
 
 def _finite(**values):

@@ -10,10 +10,11 @@ Layout of DIR: `study.json` (the study's inputs, written before any compute, the
 (its row), `study.csv` (one row per case, rewritten as cases finish), `<figure>.png` charts of each figure
 against each varied parameter with error bars, and `summary.md`.
 
-A study run again on the same DIR with `resume=True` (`--resume`) keeps the cases whose run file is complete (or stopped with a named error)
-and whose scene is unchanged, and resumes the others from their last checkpoint (snapshots every t_end/20 by default). A case that stops with
-a named error (taisph.errors) is recorded with the error and the time it reached, and the study goes on; a
-case whose process dies (a killed worker) is retried by Dask (`retries`), from its checkpoint.
+A study run again on the same DIR with `resume=True` (`--resume`) keeps the cases whose run file is complete
+(or stopped with a named error) and whose scene is unchanged, and resumes the others from their last
+checkpoint (snapshots every t_end/20). A case that stops with a named error (taisph.errors) is recorded with
+the error and the time it reached, and the study goes on; a case whose process dies (a killed worker) is
+retried by Dask (`retries`), from its checkpoint.
 """
 from __future__ import annotations
 
@@ -87,11 +88,15 @@ def parse_vary(text: str) -> tuple[str, list]:
     return name, values
 
 
+def _own_parameters(scene_name: str) -> set:
+    """The scene function's own keywords, less the objects a study cannot vary (numerics, material)."""
+    fn = _scenes.SCENES[scene_name][0]
+    return {p for p in inspect.signature(fn).parameters if p not in ("numerics_overrides", "numerics", "material")}
+
+
 def _accepted(scene_name: str) -> set:
     """The keywords scene `scene_name` takes: its own parameters, Numerics' fields and their old names."""
-    fn = _scenes.SCENES[scene_name][0]
-    own = {p for p in inspect.signature(fn).parameters if p not in ("numerics_overrides", "numerics", "material")}
-    return own | {f.name for f in fields(Numerics)} - {"preset"} | set(NUMERICS_ALIASES) | {"preset"}
+    return _own_parameters(scene_name) | {f.name for f in fields(Numerics)} | set(NUMERICS_ALIASES)
 
 
 def case_name(params: dict) -> str:
@@ -113,9 +118,9 @@ def plan(scene_name: str, vary: dict, fixed: dict) -> list[dict]:
     accepted = _accepted(scene_name)
     for name in list(vary) + list(fixed):
         if name not in accepted:
-            raise ValueError(f"{scene_name} has no parameter {name!r}: it takes "
-                             f"{', '.join(sorted(set(inspect.signature(_scenes.SCENES[scene_name][0]).parameters) - {'numerics_overrides', 'numerics', 'material'}))}"
-                             f" and any Numerics field (python -m taisph methods)")
+            own = sorted(_own_parameters(scene_name))
+            raise ValueError(f"{scene_name} has no parameter {name!r}: it takes {', '.join(own)} and any Numerics "
+                             f"field (python -m taisph methods)")
     clash = set(vary) & set(fixed)
     if clash:
         raise ValueError(f"{sorted(clash)} both varied and fixed: give each once")
