@@ -31,14 +31,10 @@ import sys
 
 import numpy as np
 
+from taisph.impact import PLATE_FIGURES
+
 HERE = pathlib.Path(__file__).resolve().parent
-# (key in plate_summary, its error's key, label, unit)
-FIGURES = (("plate_significant", "plate_significant_error", "plate mean of the significant peaks", "Pa"),
-           ("plate_significant_filtered", "plate_significant_filtered_error",
-            "the same, each sensor filtered over 40 ms (impact.PEAK_DURATION)", "Pa"),
-           ("sensor_impulse", "sensor_impulse_error", "sensors' impulse (median)", "Pa s"),
-           ("uplift_significant", "uplift_significant_error", "significant uplift", "N"),
-           ("uplift_impulse", "uplift_impulse_error", "uplift impulse a wave", "N s"))
+FIGURES = PLATE_FIGURES   # (key in plate_summary, its error's key, label, unit)
 
 
 def parse(argv=None):

@@ -24,12 +24,12 @@ import numpy as np
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from taisph.studies import study  # noqa: E402
+from taisph.impact import PLATE_FIGURES  # noqa: E402
+from taisph.studies import errorbar_chart, study  # noqa: E402
 from taisph.waves import wavenumber  # noqa: E402
 
 DEPTH, PERIOD, G = 0.8, 1.4, 9.81
-LOADS = (("uplift_impulse", "uplift_impulse_error", "uplift impulse a wave", "N s"),
-         ("uplift_significant", "uplift_significant_error", "significant uplift", "N"))
+LOADS = tuple(next(f for f in PLATE_FIGURES if f[0] == name) for name in ("uplift_impulse", "uplift_significant"))
 
 
 def crest(H: float) -> float:
@@ -103,29 +103,12 @@ def main(argv=None) -> int:
 
 
 def _charts(out, results, a):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    files = []
-    for name, err, label, unit in LOADS:
-        fig, ax = plt.subplots(figsize=(6.5, 4.2))
-        for H, rows in results.items():
-            x = [r["ratio"] for r in rows]
-            y = [_load(r, name) for r in rows]
-            e = [np.nan_to_num(r.get(err, math.nan)) for r in rows]
-            line = ax.errorbar(x, y, yerr=e, marker="o", capsize=3, label=f"H = {H:g} m")
-            ax.axvline(crest(H) / H, ls=":", color=line[0].get_color(), lw=1)
-        ax.set_xlabel("clearance s / H (dotted: the second-order crest)")
-        ax.set_ylabel(f"{label} ({unit})")
-        ax.set_title(f"plate_impact {a.dim}D, dx = {a.dx:g} m, {a.t_end:g} s")
-        ax.grid(alpha=0.3)
-        ax.legend()
-        fig.tight_layout()
-        path = out / f"{name}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        files.append(path)
-    return files
+    return [errorbar_chart(out / f"{name}.png",
+                           [(f"H = {H:g} m", [r["ratio"] for r in rows], [_load(r, name) for r in rows],
+                             [r.get(err, math.nan) for r in rows], crest(H) / H) for H, rows in results.items()],
+                           xlabel="clearance s / H (dotted: the second-order crest)", ylabel=f"{label} ({unit})",
+                           title=f"plate_impact {a.dim}D, dx = {a.dx:g} m, {a.t_end:g} s")
+            for name, err, label, unit in LOADS]
 
 
 def _summary(out, results, verdicts, files, a):

@@ -277,6 +277,15 @@ def _is_half(scene) -> bool:
 
 
 PEAK_DURATION = 0.04   # s, plate_summary's default filter for the peak that converges in dt (`filtered`)
+
+# plate_summary's plate-wide figures: (its key, its standard error's key, label, unit); the convergence demo's
+# table and the parameter studies' rows (taisph.studies) are these
+PLATE_FIGURES = (("plate_significant", "plate_significant_error", "plate mean of the significant peaks", "Pa"),
+                 ("plate_significant_filtered", "plate_significant_filtered_error",
+                  "the same, each sensor filtered over 40 ms (impact.PEAK_DURATION)", "Pa"),
+                 ("sensor_impulse", "sensor_impulse_error", "sensors' impulse (median)", "Pa s"),
+                 ("uplift_significant", "uplift_significant_error", "significant uplift", "N"),
+                 ("uplift_impulse", "uplift_impulse_error", "uplift impulse a wave", "N s"))
 PEAK_STEPS = 6         # a filtered peak is resolved when the run's largest step is under duration / this
 
 

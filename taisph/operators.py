@@ -19,7 +19,7 @@ class Operators:
                  nu_artificial: float = 0.0):
         """kernel, pressure: those groups of the run's Numerics (Numerics.group); nu, nu_artificial: the water's
         and the scene's artificial kinematic viscosity (m^2/s)."""
-        variant, eta_factor, cond_max = kernel.kernel_gradient, kernel.eta_factor, kernel.correction_cond_max
+        eta_factor, cond_max = kernel.eta_factor, kernel.correction_cond_max
         pressure_gradient, constant_density = pressure.pressure_gradient, pressure.source == "projection"
         self.pt = particles
         self.dim = particles.dim
@@ -27,7 +27,7 @@ class Operators:
         self.h_inv = 1.0 / h
         self.a_d = alpha(self.dim, h)
         self.mass = float(mass)
-        self.corrected = variant == "corrected"
+        self.corrected = kernel.kernel_gradient == "corrected"
         self.difference = pressure_gradient == "difference"
         self.hybrid = pressure_gradient == "hybrid"
         # source "projection": the pressure force divides by rho0, not by the summation density

@@ -103,7 +103,7 @@ class PressureSolver:
         """kernel, pressure, surface, walls, time_step: those groups of the run's Numerics (Numerics.group);
         divergence_threshold: the scene's (Scene.divergence_threshold, resolved for its dimension); grid: the
         neighbour grid (taisph.grid.CellGrid), which the multilevel preconditioner aggregates on."""
-        variant, eta_factor = kernel.kernel_gradient, kernel.eta_factor
+        eta_factor = kernel.eta_factor
         tol, max_iter = pressure.cg_tol, pressure.cg_max_iter
         source, relaxation = pressure.source, pressure.density_relaxation
         hydrostatic_consistency = pressure.hydrostatic_consistency
@@ -116,7 +116,7 @@ class PressureSolver:
         self.h_inv = 1.0 / h
         self.a_d = alpha(self.dim, h)
         self.mass = float(mass)
-        self.corrected = variant == "corrected"
+        self.corrected = kernel.kernel_gradient == "corrected"
         self.eta2 = (eta_factor * h) ** 2
         self.ratio = float(free_surface_ratio)
         self.sure_ratio = float(free_surface_sure_ratio)

@@ -83,6 +83,7 @@ class Stepper(StepGuards):
             lo[1] = min(lo[1], scene.tank.lo[1] - self.r_list - dx)   # the ghosts' side of the plane
             self.mirror = Mirror(pt, scene.tank.lo[1], self.r_list, serial=self.backend.arch == "cpu",
                                  room=num.mirror_room)
+        self.ghosts = self.mirror or _NoMirror   # what the stages drop, make and sync: the mirror or a stand-in
         hi = np.asarray(scene.tank.hi) + (layers + 1) * dx
         # headroom above the open top: spray above it is taken out (taisph.outflow) at a step's start; the grid
         # reaches one cell higher, so spray that crosses that level within a step (its r*, binned again when it
@@ -222,7 +223,7 @@ class Stepper(StepGuards):
     def _bin_at_rn(self, k: int, t: float) -> tuple[int, int]:
         """Stage 1: spray out, bin and reorder by cell, the mirror's ghosts, the candidates at r^n. Returns the
         ghosts folded back and the spray taken out."""
-        mirror = self.mirror or _NoMirror
+        mirror = self.ghosts
         folded = mirror.drop()
         n_out = self._take_out_spray(k, t)
         self.grid.bin(k, t)
@@ -237,7 +238,7 @@ class Stepper(StepGuards):
     def _predict(self, dt: float, k: int, t: float) -> tuple[float, float]:
         """Stage 2: rho^n, L^n, the viscous acceleration, u* and r* (Eqs. 6-9), the paddle at t^{n+1}. Returns the
         predictor's fraction of the step and its largest displacement."""
-        ops, mirror = self.ops, self.mirror or _NoMirror
+        ops, mirror = self.ops, self.ghosts
         ops.density(self.candidates, self.particles.rho_n)
         mirror.sync("rho_n")
         self.particles.unknown.fill(1)  # every wall counts in L^n (the free surface is classified at r*)
@@ -275,7 +276,7 @@ class Stepper(StepGuards):
 
     def _fields_at_rstar(self) -> int:
         """Stage 3b: rho* (Eq. 12), the free surface (Eq. 20), L* (Eq. 17). Returns L's fallbacks."""
-        ops, mirror = self.ops, self.mirror or _NoMirror
+        ops, mirror = self.ops, self.ghosts
         ops.density(self.pairs, self.particles.rho)
         mirror.sync("rho", "rho_fluid")
         self.ppe.classify(self.pairs)
@@ -291,7 +292,7 @@ class Stepper(StepGuards):
     def _solve_pressure(self, dt: float, k: int, t: float):
         """Stage 4: the PPE's guess, assembly (Eq. 19 with the source of Numerics.source), the cut-off water
         check and the CG solve. Returns the solve's SolveInfo and the Isolation found."""
-        ppe, mirror, num = self.ppe, self.mirror or _NoMirror, self.scene.numerics
+        ppe, mirror, num = self.ppe, self.ghosts, self.scene.numerics
         guess = num.pressure_guess
         if guess == "zero":
             self.particles.p.fill(0.0)
@@ -321,7 +322,7 @@ class Stepper(StepGuards):
         pressure acceleration (Eq. 18), the contact rules, the corrector and position update (Eqs. 13, 15), the
         damping zone, sensors and forces, gauges, shifting. Returns (largest |p|, particles held by the wall
         and the particle contact rules, the density correction's CG iterations)."""
-        ops, ppe, integ, mirror = self.ops, self.ppe, self.integ, self.mirror or _NoMirror
+        ops, ppe, integ, mirror = self.ops, self.ppe, self.integ, self.ghosts
         num = self.scene.numerics
         self._require_converged(info, "the pressure solve", k, t + dt)
         p_big, p_probe, p_cap = self._check_pressure(dt, k, t, info, fraction, dmax)
@@ -379,7 +380,7 @@ class Stepper(StepGuards):
                                      f"= {p_cap:.3g} Pa", step=k, time=t + dt, iterations=info.iterations,
                                      residual=f"{info.residual:.3e}", unknowns=info.unknowns,
                                      pressure=f"{p_big:.3g} Pa", **self._where(worst))
-        (self.mirror or _NoMirror).sync("p")
+        self.ghosts.sync("p")
         return p_big, self.probes.sample(), p_cap
 
     def _take_out_spray(self, step: int, time: float, pids=None) -> int:

@@ -32,13 +32,11 @@ import time
 from dataclasses import fields
 
 from . import scenes as _scenes
+from .impact import PLATE_FIGURES
 from .scene import NUMERICS_ALIASES, Numerics, Scene
 
-# The plate scenes' figures (taisph.impact.plate_summary): name, its standard error's name, what it is, unit
-PLATE_FIGURES = (("plate_significant", "plate_significant_error", "plate mean of the sensors' significant peaks", "Pa"),
-                 ("sensor_impulse", "sensor_impulse_error", "sensors' impulse a wave (median)", "Pa s"),
-                 ("uplift_significant", "uplift_significant_error", "significant uplift", "N"),
-                 ("uplift_impulse", "uplift_impulse_error", "uplift impulse a wave", "N s"))
+# the plate's figures that a study charts against each varied parameter (all of impact.PLATE_FIGURES are in a row)
+CHARTED = ("plate_significant", "sensor_impulse", "uplift_significant", "uplift_impulse")
 # a row: the case, its varied values, then these (resumed: continued from a checkpoint; kept: finished by an
 # earlier study of the same DIR and not run again; wall_s: this run of it), then the scene's figures
 COLUMNS = ("case", "status", "error", "t_reached", "t_end", "particles", "steps", "wall_s", "resumed", "kept")
@@ -171,8 +169,7 @@ def _figures(run) -> dict:
         s = plate_summary(run)
     except (ValueError, IndexError, KeyError) as e:   # too short a run: no impact to analyse
         s = {"_note": str(e)}
-    for name, err, _, _ in PLATE_FIGURES + (("plate_significant_filtered", "plate_significant_filtered_error",
-                                             "", ""),):
+    for name, err, _, _ in PLATE_FIGURES:
         out[name] = float(s.get(name, math.nan))
         out[err] = float(s.get(err, math.nan))
     # the peaks' support: the waves analysed, the sensors' impact duration against the time the wetting front
@@ -251,45 +248,57 @@ def _write_tables(out: pathlib.Path, cases: list, rows: dict, meta: dict):
     (out / "study.json").write_text(json.dumps(doc, indent=1, default=str))
 
 
-def _charts(out: pathlib.Path, cases: list, rows: dict) -> list[pathlib.Path]:
-    """Each figure against each varied parameter, one line per value of the others, with its standard error."""
+def errorbar_chart(path, lines, *, xlabel: str, ylabel: str, title: str | None = None) -> pathlib.Path:
+    """A PNG of error-bar lines: each (label or None, x, y, err, vline) draws y(x) with its errors (NaN: none) and,
+    where vline is a number, a dotted vertical line there in the line's colour. Returns path."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    for label, x, y, err, vline in lines:
+        drawn = ax.errorbar(x, y, yerr=[v if math.isfinite(v) else 0.0 for v in err], marker="o", capsize=3,
+                            label=label)
+        if vline is not None:
+            ax.axvline(vline, ls=":", color=drawn[0].get_color(), lw=1)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title)
+    ax.grid(alpha=0.3)
+    if any(line[0] for line in lines):
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return pathlib.Path(path)
+
+
+def _charts(out: pathlib.Path, cases: list, rows: dict) -> list[pathlib.Path]:
+    """Each charted figure against each numeric varied parameter, one line per value of the others."""
     names = list(cases[0]["params"])
     files = []
-    for fig_name, err_name, label, unit in PLATE_FIGURES:
+    for fig_name, err_name, label, unit in (f for f in PLATE_FIGURES if f[0] in CHARTED):
         if not any(math.isfinite(rows.get(c["name"], {}).get(fig_name, math.nan)) for c in cases):
             continue
         for x_name in names:
             if not all(isinstance(c["params"][x_name], (int, float)) for c in cases):
                 continue
-            fig, ax = plt.subplots(figsize=(6, 4))
             others = [n for n in names if n != x_name]
             groups = {}
             for c in cases:
                 groups.setdefault(tuple(c["params"][n] for n in others), []).append(c)
+            lines = []
             for key, group in groups.items():
                 pts = [(c["params"][x_name], rows[c["name"]].get(fig_name, math.nan),
                         rows[c["name"]].get(err_name, math.nan)) for c in group if c["name"] in rows]
-                pts = [p for p in pts if math.isfinite(p[1])]
-                if not pts:
-                    continue
-                x, y, e = zip(*sorted(pts))
-                tag = ", ".join(f"{n} = {v:g}" if isinstance(v, float) else f"{n} = {v}" for n, v in zip(others, key))
-                ax.errorbar(x, y, yerr=[v if math.isfinite(v) else 0.0 for v in e], marker="o", capsize=3,
-                            label=tag or None)
-            ax.set_xlabel(x_name)
-            ax.set_ylabel(f"{label} ({unit})")
-            ax.grid(alpha=0.3)
-            if others:
-                ax.legend(fontsize=8)
-            fig.tight_layout()
-            path = out / f"{fig_name}_vs_{x_name}.png"
-            fig.savefig(path, dpi=110)
-            plt.close(fig)
-            files.append(path)
+                pts = sorted(p for p in pts if math.isfinite(p[1]))
+                if pts:
+                    tag = ", ".join(f"{n} = {v:g}" if isinstance(v, float) else f"{n} = {v}"
+                                    for n, v in zip(others, key))
+                    lines.append((tag or None, *zip(*pts), None))
+            files.append(errorbar_chart(out / f"{fig_name}_vs_{x_name}.png", lines, xlabel=x_name,
+                                        ylabel=f"{label} ({unit})"))
     return files
 
 
