@@ -94,7 +94,11 @@ class LinearWave:
 
 
 def piston_height_to_stroke(kd: float) -> float:
-    """Biesel's piston transfer function H/S = 4 sinh^2(kd) / (2kd + sinh 2kd) (Eq. 24's W)."""
+    """Biesel's piston transfer function H/S = 4 sinh^2(kd) / (2kd + sinh 2kd) (Eq. 24's W). Beyond kd = 350,
+    where sinh overflows a double, it is its deep-water limit 2 tanh(kd) / (1 + 2kd / sinh 2kd) = 2 to the last
+    bit."""
+    if kd > 350.0:
+        return 2.0
     return 4 * math.sinh(kd) ** 2 / (2 * kd + math.sinh(2 * kd))
 
 

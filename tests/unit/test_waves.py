@@ -183,3 +183,10 @@ def test_flume_summary_on_a_synthetic_run_recovers_incident_and_reflected_waves(
     # a run that ends before the reflected wave is back reports no reflection
     short = SimpleNamespace(scene=scene, t=t[t < 12.0], gauges={n: r[t < 12.0] for n, r in records.items()})
     assert math.isnan(waves.flume_summary(short)["reflection"])
+
+
+def test_piston_transfer_function_takes_its_deep_water_limit_where_sinh_overflows():
+    """H/S -> 2 as kd grows; at kd beyond a double's sinh (about 710) it must still answer 2, not overflow (a
+    property test drew a 1e9 m deep flume)."""
+    assert piston_height_to_stroke(349.0) == 2.0 == piston_height_to_stroke(351.0) == piston_height_to_stroke(4e9)
+    assert piston_height_to_stroke(20.0) == pytest.approx(2.0, rel=1e-15)
