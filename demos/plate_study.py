@@ -1,6 +1,6 @@
 """The plate's loads against its clearance and the wave height: a parameter study on Dask (taisph.studies).
 
-    python demos/plate_study.py                   # 2D strip, dx = 5 cm, 12 s, s/H = 0.1-0.8, H = 0.125 and 0.1 m
+    python demos/plate_study.py                   # 2D strip, dx = 5 cm, 12 s, s/H = 0-0.8, H = 0.125 and 0.1 m
     python demos/plate_study.py --dim 3 --dx 0.1  # the 3D plate
     python demos/plate_study.py --scheduler tcp://HOST:8786   # the same cases on a running Dask cluster
 
@@ -10,8 +10,8 @@ its underside s above still water, s/H in --ratios, for each wave height in --he
 against s/H for every height (DIR/uplift_impulse.png, DIR/uplift_significant.png) and DIR/summary.md, which
 sets the runs beside what physics requires: the loads fall as the clearance grows and vanish once the crest no
 longer reaches the plate, at s = the crest elevation (Stokes' second order: H/2 + (k H^2 / 16) cosh kd
-(2 + cosh 2kd) / sinh^3 kd, 0.54 H here). A plate at s = 0 (its underside at still water) is refused by the
-scene, so s/H starts above 0.
+(2 + cosh 2kd) / sinh^3 kd, 0.54 H here). At s = 0 the underside touches still water, and every crest loads it
+from its first contact, as a deck at still water level is loaded.
 """
 import argparse
 import json
@@ -24,7 +24,7 @@ import numpy as np
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from taisph.impact import PLATE_FIGURES  # noqa: E402
+from taisph.impact import PLATE_FIGURES, figure_unit  # noqa: E402
 from taisph.studies import errorbar_chart, study  # noqa: E402
 from taisph.waves import wavenumber  # noqa: E402
 
@@ -44,7 +44,7 @@ def parse(argv=None):
     ap.add_argument("--dim", type=int, choices=(2, 3), default=2)
     ap.add_argument("--dx", type=float, default=None, help="particle spacing (m); default 0.05 (2D), 0.1 (3D)")
     ap.add_argument("--t-end", type=float, default=12.0, help="simulated time (s) of every case")
-    ap.add_argument("--ratios", default="0.1,0.2,0.3,0.5,0.8", help="clearances s/H, comma-separated, each > 0")
+    ap.add_argument("--ratios", default="0,0.1,0.2,0.3,0.5,0.8", help="clearances s/H, comma-separated, each >= 0")
     ap.add_argument("--heights", default="0.125,0.1", help="wave heights H (m), comma-separated")
     ap.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: the cores)")
     ap.add_argument("--scheduler", default=None, help="a running Dask scheduler's address instead")
@@ -58,12 +58,12 @@ def parse(argv=None):
         a.heights = [float(v) for v in a.heights.split(",")]
     except ValueError:
         ap.error("--ratios and --heights are comma-separated numbers")
-    if not all(r > 0 for r in a.ratios):
-        ap.error("--ratios: every s/H must be > 0 (the scene refuses a plate at or below still water)")
+    if not all(r >= 0 for r in a.ratios):
+        ap.error("--ratios: every s/H must be >= 0 (the scene refuses a plate below still water)")
     if not all(h > 0 for h in a.heights):
         ap.error("--heights: every H must be > 0 (m)")
     if a.smoke:
-        a.dx, a.t_end, a.ratios, a.heights = 0.1, 0.3, [0.3, 0.8], [0.125]
+        a.dx, a.t_end, a.ratios, a.heights = 0.1, 0.3, [0.0, 0.8], [0.125]
     if a.dx is None:
         a.dx = 0.05 if a.dim == 2 else 0.1
     return a
@@ -106,14 +106,16 @@ def _charts(out, results, a):
     return [errorbar_chart(out / f"{name}.png",
                            [(f"H = {H:g} m", [r["ratio"] for r in rows], [_load(r, name) for r in rows],
                              [r.get(err, math.nan) for r in rows], crest(H) / H) for H, rows in results.items()],
-                           xlabel="clearance s / H (dotted: the second-order crest)", ylabel=f"{label} ({unit})",
+                           xlabel="clearance s / H (dotted: the second-order crest)",
+                           ylabel=f"{label} ({figure_unit(unit, a.dim)})",
                            title=f"plate_impact {a.dim}D, dx = {a.dx:g} m, {a.t_end:g} s")
             for name, err, label, unit in LOADS]
 
 
 def _summary(out, results, verdicts, files, a):
     lines = [f"# The plate's loads against clearance: plate_impact {a.dim}D, dx = {a.dx:g} m, {a.t_end:g} s", "",
-             "| H (m) | s/H | s (m) | status | uplift impulse a wave (N s) | significant uplift (N) | wall (s) |",
+             f"| H (m) | s/H | s (m) | status | uplift impulse a wave ({figure_unit('N s', a.dim)}) | significant uplift "
+             f"({figure_unit('N', a.dim)}) | wall (s) |",
              "|---|---|---|---|---|---|---|"]
     for H, rows in results.items():
         for r in rows:

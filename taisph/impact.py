@@ -286,6 +286,13 @@ PLATE_FIGURES = (("plate_significant", "plate_significant_error", "plate mean of
                  ("sensor_impulse", "sensor_impulse_error", "sensors' impulse (median)", "Pa s"),
                  ("uplift_significant", "uplift_significant_error", "significant uplift", "N"),
                  ("uplift_impulse", "uplift_impulse_error", "uplift impulse a wave", "N s"))
+
+
+def figure_unit(unit: str, dim: int) -> str:
+    """A PLATE_FIGURES unit as a run of `dim` reports it: a 2D strip's forces are per metre across (N/m, N s/m)."""
+    return f"{unit}/m" if dim == 2 and unit.startswith("N") else unit
+
+
 PEAK_STEPS = 6         # a filtered peak is resolved when the run's largest step is under duration / this
 
 

@@ -303,7 +303,7 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
                  numerics: Numerics | None = None, material: Material | None = None, **numerics_overrides) -> Scene:
     """Regular waves slamming the underside of a fixed horizontal plate (Sec. 3.2 of Zheng et al. 2014): the
     `wave_flume` (H, T, depth, absorber, working_length, ramp as there) with a plate `plate_length` x
-    `plate_width` (m; 0.75 x 0.75) whose underside is `clearance` (m; None: 0.3 H) above still water and whose
+    `plate_width` (m; 0.75 x 0.75) whose underside is `clearance` (m, >= 0; None: 0.3 H) above still water and whose
     leading edge is `plate_x` (m) from the paddle, centred across a flume `width` (m) wide. The plate is a
     solid `thickness` (m; None: 2 dx, a wall layer on each face, which is all the kernel support of the water
     under it needs) on its own lattice.
@@ -355,9 +355,10 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
                              f"collapses into a gap at the far wall; use e.g. {lo_n * step:.6g} or "
                              f"{(lo_n + 1) * step:.6g} m, or width=None")
     clearance = 0.3 * H if clearance is None else clearance
-    if not (isinstance(clearance, (int, float)) and clearance > 0):
-        raise ValueError(f"clearance={clearance!r} puts the plate's underside at or below still water: this scene "
-                         f"is an elevated plate, give a clearance > 0 m (the paper's is 0.3 H = {0.3 * H:g} m)")
+    if not (isinstance(clearance, (int, float)) and clearance >= 0):
+        raise ValueError(f"clearance={clearance!r} puts the plate's underside below still water, inside the water "
+                         f"at rest: give a clearance >= 0 m (0: the underside touches still water; the paper's is "
+                         f"0.3 H = {0.3 * H:g} m)")
     if not plate_length > 0 or not plate_width > 0:
         raise ValueError(f"the plate {plate_length!r} x {plate_width!r} m must have positive sides")
     from .waves import LinearWave, PistonMotion
@@ -418,7 +419,7 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
         found.append((n, (x_p + plate_x + sx,) + (() if dim == 2 else (y_c + sy,)) + (lo_z,)))
     gauges = tuple(replace(g, position=(g.position[0],) + (() if dim == 2 else (y_c,))) for g in base.gauges
                    if not g.name.startswith("r"))
-    if clearance < dx and plate:
+    if 0 < clearance < dx and plate:
         warnings.warn(f"plate_impact: the clearance {clearance:g} m between still water and the plate is under "
                       f"dx = {dx:g} m, so the air gap is under-resolved (the paper's own dx = 5 cm run has this): "
                       f"the first contact comes early and the impact is smeared", UserWarning, stacklevel=2)

@@ -32,7 +32,7 @@ import time
 from dataclasses import fields
 
 from . import scenes as _scenes
-from .impact import PLATE_FIGURES
+from .impact import PLATE_FIGURES, figure_unit
 from .scene import NUMERICS_ALIASES, Numerics, Scene
 
 # the plate's figures that a study charts against each varied parameter (all of impact.PLATE_FIGURES are in a row)
@@ -298,7 +298,7 @@ def _charts(out: pathlib.Path, cases: list, rows: dict) -> list[pathlib.Path]:
                                     for n, v in zip(others, key))
                     lines.append((tag or None, *zip(*pts), None))
             files.append(errorbar_chart(out / f"{fig_name}_vs_{x_name}.png", lines, xlabel=x_name,
-                                        ylabel=f"{label} ({unit})"))
+                                        ylabel=f"{label} ({figure_unit(unit, cases[0]['scene'].dim)})"))
     return files
 
 

@@ -115,8 +115,7 @@ def test_incident_wave_at_the_plate_meets_the_flume_tolerances(tmp_path, predict
 
 
 @pytest.mark.parametrize("kw, match", [
-    (dict(clearance=0.0), "at or below still water"),
-    (dict(clearance=-0.05), "at or below still water"),
+    (dict(clearance=-0.05), "below still water, inside the water at rest"),
     (dict(plate_x=3.5), "beyond the working length"),
     (dict(plate_x=0.02), "within the paddle's stroke"),
     (dict(plate_width=1.6), "wider than the flume"),
@@ -141,6 +140,33 @@ def test_a_clearance_under_dx_warns_that_the_gap_is_under_resolved():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         scenes.plate_impact(dim=2, dx=0.025)    # 3.75 cm > 2.5 cm: no warning
+
+
+def test_a_plate_resting_on_still_water_builds_and_reads_no_load_at_rest(tmp_path):
+    """clearance = 0 (s/H = 0, the lowest clearance of a study over s/H): the underside touches still water,
+    the water a spacing below the plate's first layer as below a bed, and no air-gap warning. Until the first
+    wave arrives (at about 2.6 s) the hydrostatic pressure at the still-water level is zero, and the sensors'
+    and the uplift's medians stay within rho g dx / 2, the pressure one spacing carries. That is all this
+    holds: the strict bound, 10 % of rho g dx / 2, is the lid's below (an xfail: the water under a lid is not
+    at rest, it squirts from the lid's ends)."""
+    from taisph import init, read_run
+    from taisph.simulation import Simulation
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sc = scenes.plate_impact(dim=2, dx=0.1, clearance=0.0, t_end=1.0)
+    d = build_particles(sc)
+    plate, fl = d.kind == Kind.PLATE, d.kind == Kind.FLUID
+    assert d.x[plate, 1].min() == pytest.approx(0.8 + 0.05, abs=1e-9) and d.x[fl, 1].max() == pytest.approx(0.75)
+    init(arch="cpu")
+    Simulation(sc).run(out=tmp_path / "rest.h5")
+    run = read_run(tmp_path / "rest.h5")
+    assert run.attrs["status"] == "complete"
+    rho_g_half_dx = sc.material.rho0 * sc.material.g * 0.5 * sc.dx
+    late = run.probes["t"] >= 0.3    # after the start's transient
+    for s in sc.sensors:
+        assert abs(np.median(run.probes[s.name][late])) < rho_g_half_dx, s.name
+    width = sc.solids[0].hi[0] - sc.solids[0].lo[0]
+    assert abs(np.median(run.forces["uplift_z"][run.t >= 0.3])) < rho_g_half_dx * width
 
 
 def test_a_strip_holds_water_at_its_underside_and_a_3d_plate_at_its_top_and_sides():
