@@ -61,6 +61,13 @@ def test_plate_study_demo(tmp_path):
         assert (tmp_path / "ps" / name).stat().st_size > 0, name
 
 
+def test_study_speedup_demo(tmp_path):
+    pytest.importorskip("dask.distributed", reason="the study runs on Dask: pip install -e .")
+    run_demo("study_speedup.py", "--out", str(tmp_path / "sp"), cwd=tmp_path)
+    result = json.loads((tmp_path / "sp" / "speedup.json").read_text())
+    assert result["cases"] == 1 and result["identical"] == 1 and result["wall_study"] > 0
+
+
 def test_speed_vs_accuracy_demo(tmp_path):
     pytest.importorskip("matplotlib", reason="the charts need matplotlib: pip install -e '.[render]'")
     run_demo("speed_vs_accuracy.py", "--out", str(tmp_path / "s"), cwd=tmp_path)
