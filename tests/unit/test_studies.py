@@ -153,3 +153,38 @@ def test_the_study_command_runs_a_study_and_writes_its_table_charts_and_summary(
     assert "2 cases, 2 complete" in p.stdout and "[study] 2/2 done" in p.stderr
     assert len((out / "study.csv").read_text().splitlines()) == 3
     assert "| depth0.2 | 0.2 | complete |" in (out / "summary.md").read_text()
+
+
+@pytest.mark.slow(seconds=60)
+def test_a_study_runs_unchanged_on_a_scheduler_and_workers_started_from_the_shell(tmp_path):
+    """The README's cluster recipe on one machine: `dask scheduler` and `dask worker ADDRESS --nworkers 2
+    --nthreads 1` started as their own processes, the study given --scheduler; its run files are those of the
+    same cases run one by one, bit for bit."""
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    procs = [subprocess.Popen(dask + ["--host", "127.0.0.1", "--port", str(port), "--dashboard-address", ":0"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nworkers",
+                                       "2", "--nthreads", "1"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        out = tmp_path / "s"
+        p = subprocess.run([sys.executable, "-m", "taisph", "study", "hydrostatic", "--vary", "depth=0.2,0.3",
+                            "--set", "length=0.4", "--dim", "2", "--dx", "0.1", "--t-end", "0.3", "--out", str(out),
+                            "--scheduler", address], capture_output=True, text=True, timeout=240)
+        assert p.returncode == 0, p.stderr
+        assert "2 cases, 2 complete" in p.stdout
+    finally:
+        for proc in reversed(procs):
+            proc.terminate()
+            proc.wait(timeout=30)
+    for c in plan("hydrostatic", {"depth": [0.2, 0.3]}, dict(FIXED)):
+        js = tmp_path / f"{c['name']}.json"
+        js.write_text(c["scene"].to_json())
+        h5 = tmp_path / f"{c['name']}.h5"
+        subprocess.run([sys.executable, "-m", "taisph.studies", "case", str(js), str(h5)], check=True)
+        for a, b in zip(_final(h5), _final(out / "cases" / f"{c['name']}.h5")):
+            assert np.array_equal(a, b), c["name"]
