@@ -133,14 +133,15 @@ def wave_bootstrap_error(table, statistic, resamples: int = 2000, seed: int = 0)
     a `wave_table`) are drawn with replacement, whole, so every sensor keeps the waves it shared with the others
     and the error of a plate-wide figure holds the sensors' correlation (one crest hits them all; treating
     them as independent would shrink it by up to the square root of their number). NaN with fewer than two
-    waves."""
+    waves that hold a finite value (a wave with no impact at any sensor is NaN): with one, every resample
+    gives the same figure and the "error" would be round-off, not a measure of the scatter."""
     table = np.asarray(table, float)
     if table.ndim != 2:
         raise ValueError(f"table must be [sensor, wave], got shape {table.shape}")
     if not (isinstance(resamples, int) and resamples >= 2):
         raise ValueError(f"resamples={resamples!r} must be an integer >= 2, e.g. 2000")
     n = table.shape[1]
-    if n < 2:
+    if n < 2 or int(np.isfinite(table).any(axis=0).sum()) < 2:
         return math.nan
     draws = np.random.default_rng(seed).integers(0, n, size=(resamples, n))
     values = np.array([statistic(table[:, d]) for d in draws])

@@ -175,6 +175,9 @@ def test_wave_bootstrap_error_follows_the_sensors_correlation():
     assert 1.8 < trues["correlated"] / trues["independent"] < 2.7, trues
     one = np.ones((3, 1))
     assert math.isnan(wave_bootstrap_error(one, plate_mean_significant))
+    # one wave with an impact among waves without: no scatter to measure (it read 1.8e-15 N s, round-off)
+    lone = np.array([[np.nan, 11.2, np.nan, np.nan]])
+    assert math.isnan(wave_bootstrap_error(lone, lambda tb: float(np.nanmedian(tb))))
     with pytest.raises(ValueError, match="sensor, wave"):
         wave_bootstrap_error(np.ones(4), plate_mean_significant)
     with pytest.raises(ValueError, match="resamples"):
