@@ -114,8 +114,8 @@ def _charts(out, results, a):
 
 def _summary(out, results, verdicts, files, a):
     lines = [f"# The plate's loads against clearance: plate_impact {a.dim}D, dx = {a.dx:g} m, {a.t_end:g} s", "",
-             f"| H (m) | s/H | s (m) | status | uplift impulse a wave ({figure_unit('N s', a.dim)}) | significant uplift "
-             f"({figure_unit('N', a.dim)}) | wall (s) |",
+             "| H (m) | s/H | s (m) | status | " + " | ".join(f"{label} ({figure_unit(unit, a.dim)})"
+                                                          for _, _, label, unit in LOADS) + " | wall (s) |",
              "|---|---|---|---|---|---|---|"]
     for H, rows in results.items():
         for r in rows:

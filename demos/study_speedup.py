@@ -22,6 +22,7 @@ import time
 import numpy as np
 
 from taisph import read_run
+from taisph.impact import PLATE_FIGURES
 from taisph.studies import plan, run_case, study
 from taisph.sweep import machine
 
@@ -48,7 +49,7 @@ def same(a: pathlib.Path, b: pathlib.Path) -> bool:
             all(np.array_equal(ra.final[k], rb.final[k]) for k in ("x", "v", "p")))
 
 
-FIGURES = ("uplift_impulse", "uplift_significant", "plate_significant", "sensor_impulse")
+FIGURES = tuple(key for f in PLATE_FIGURES for key in f[:2])   # a study row's plate figures and their errors
 
 
 def main(argv=None) -> int:
@@ -89,7 +90,7 @@ def main(argv=None) -> int:
                    for f in FIGURES)
         identical.append(bits and figs and r1["status"] == rs["status"])
     best = min(wall_1, wall_n)
-    lines = [f"# A Dask study against the same cases one after another", "",
+    lines = ["# A Dask study against the same cases one after another", "",
              f"{len(cases)} cases of `plate_impact` 2D, dx = {a.dx:g} m, {a.t_end:g} s each "
              f"({rows_1[0]['particles']} particles a case), on {machine()}, CPU backend.", "",
              "| way | wall (s) | over the faster one after another |", "|---|---|---|",
@@ -97,8 +98,8 @@ def main(argv=None) -> int:
              f"| one after another, {cores} threads a case | {wall_n:.1f} | {wall_n / best:.2f} |",
              f"| study, LocalCluster of {a.workers} workers x 1 thread | {wall_s:.1f} | **{wall_s / best:.2f}** |", "",
              f"Results identical to the one-thread runs (final x, v, p and the time series bit for bit, the plate "
-             f"figures {', '.join(FIGURES)} equal): {sum(identical)} of {len(cases)} cases.", "",
-             "| case | status | steps | uplift impulse (N s/m) | 1 thread (s) | " f"{cores} threads (s) | in the study (s) |",
+             f"figures of impact.PLATE_FIGURES and their errors equal): {sum(identical)} of {len(cases)} cases.", "",
+             f"| case | status | steps | uplift impulse (N s/m) | 1 thread (s) | {cores} threads (s) | in the study (s) |",
              "|---|---|---|---|---|---|---|"]
     for c, r1, rn, rs, ok in zip(cases, rows_1, rows_n, rows_s, identical):
         lines.append(f"| {c['name']} | {rs['status']}{'' if ok else ' (DIFFERS)'} | {rs['steps']} | "

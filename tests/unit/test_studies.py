@@ -51,6 +51,18 @@ def _final(path):
     return run.final["x"], run.final["p"], run.t
 
 
+def assert_same_as_one_by_one(tmp_path, vary, study_dir, fixed=FIXED):
+    """The hydrostatic cases of `vary`, each run alone through the same case process (no Dask), end with the
+    same positions, pressures and times as the study's run files in study_dir/cases, bit for bit."""
+    for c in plan("hydrostatic", vary, dict(fixed)):
+        js = tmp_path / f"{c['name']}.json"
+        js.write_text(c["scene"].to_json())
+        h5 = tmp_path / f"{c['name']}.h5"
+        subprocess.run([sys.executable, "-m", "taisph.studies", "case", str(js), str(h5)], check=True)
+        for a, b in zip(_final(h5), _final(study_dir / "cases" / f"{c['name']}.h5")):
+            assert np.array_equal(a, b), c["name"]
+
+
 def test_four_cases_on_two_workers_match_the_cases_run_one_by_one_and_a_rerun_keeps_them(tmp_path):
     vary = {"depth": [0.2, 0.3], "courant": [0.2, 0.25]}
     rows = study("hydrostatic", vary, out=tmp_path / "s", fixed=FIXED, workers=2, progress=False)
@@ -60,14 +72,7 @@ def test_four_cases_on_two_workers_match_the_cases_run_one_by_one_and_a_rerun_ke
     assert len(table) == 5 and table[0].startswith("case,depth,courant,status")
     doc = json.loads((tmp_path / "s" / "study.json").read_text())
     assert doc["scene"] == "hydrostatic" and len(doc["cases"]) == 4
-    # the same cases one by one, each through the same case process, without Dask
-    for c in plan("hydrostatic", vary, FIXED):
-        js = tmp_path / f"{c['name']}.json"
-        js.write_text(c["scene"].to_json())
-        h5 = tmp_path / f"{c['name']}.h5"
-        subprocess.run([sys.executable, "-m", "taisph.studies", "case", str(js), str(h5)], check=True)
-        for a, b in zip(_final(h5), _final(tmp_path / "s" / "cases" / f"{c['name']}.h5")):
-            assert np.array_equal(a, b), c["name"]
+    assert_same_as_one_by_one(tmp_path, vary, tmp_path / "s")
     stamp = {p: p.stat().st_mtime_ns for p in (tmp_path / "s" / "cases").glob("*.h5")}
     with pytest.raises(ValueError, match="already holds a study's cases: give resume=True"):
         study("hydrostatic", vary, out=tmp_path / "s", fixed=FIXED, workers=2, progress=False)
@@ -181,10 +186,4 @@ def test_a_study_runs_unchanged_on_a_scheduler_and_workers_started_from_the_shel
         for proc in reversed(procs):
             proc.terminate()
             proc.wait(timeout=30)
-    for c in plan("hydrostatic", {"depth": [0.2, 0.3]}, dict(FIXED)):
-        js = tmp_path / f"{c['name']}.json"
-        js.write_text(c["scene"].to_json())
-        h5 = tmp_path / f"{c['name']}.h5"
-        subprocess.run([sys.executable, "-m", "taisph.studies", "case", str(js), str(h5)], check=True)
-        for a, b in zip(_final(h5), _final(out / "cases" / f"{c['name']}.h5")):
-            assert np.array_equal(a, b), c["name"]
+    assert_same_as_one_by_one(tmp_path, {"depth": [0.2, 0.3]}, out)
