@@ -34,6 +34,7 @@ class Particles:
         self.p = scal()         # Pa, pressure (warm start of the next solve)
         # Pa, the pressure of the step before: held (and reordered) only for Numerics.pressure_guess="extrapolated"
         self.p_prev = scal() if previous_pressure else None
+        self.keeps_previous = previous_pressure
         self.persistent = PERSISTENT + (("p_prev",) if previous_pressure else ())
         self.rho = scal()       # kg/m^3, summation density rho* (Eq. 12) at r*
         self.rho_n = scal()     # kg/m^3, summation density at r^n (start of the step)
@@ -69,25 +70,36 @@ class Particles:
         self.n[None] = n
         self.rows[None] = n
         self.loaded = n   # the scene's particles as generated (rows shrinks when spray is taken out)
-        pad = self.capacity - n
+        f64 = lambda a: np.ascontiguousarray(a, np.float64)  # noqa: E731
+        # one kernel writes every property (a from_numpy per field would compile a kernel per field)
+        self._load(f64(data.x).reshape(n, self.dim), f64(data.rho_ref), f64(data.rho_open),
+                   f64(data.face).reshape(n, self.dim), np.ascontiguousarray(data.kind, np.int32), n)
 
-        def padded(a, fill=0):
-            a = np.asarray(a)
-            if pad:
-                a = np.concatenate([a, np.full((pad,) + a.shape[1:], fill, a.dtype)])
-            return a
-
-        self.x.from_numpy(padded(data.x.astype(np.float64)).astype(self._np_float()))
-        self.v.from_numpy(np.zeros((self.capacity, self.dim), self._np_float()))
-        self.p.from_numpy(np.zeros(self.capacity, self._np_float()))
-        if self.p_prev is not None:
-            self.p_prev.from_numpy(np.zeros(self.capacity, self._np_float()))
-        self.rho_ref.from_numpy(padded(data.rho_ref.astype(np.float64)).astype(self._np_float()))
-        self.rho_open.from_numpy(padded(data.rho_open.astype(np.float64)).astype(self._np_float()))
-        self.face.from_numpy(padded(np.asarray(data.face, np.float64)).astype(self._np_float()))
-        self.x_rest.from_numpy(padded(data.x.astype(np.float64)).astype(self._np_float()))
-        self.kind.from_numpy(padded(data.kind.astype(np.int32)))
-        self.pid.from_numpy(padded(np.arange(n, dtype=np.int32), -1))
+    @ti.kernel
+    def _load(self, x: ti.types.ndarray(), rho_ref: ti.types.ndarray(), rho_open: ti.types.ndarray(),
+              face: ti.types.ndarray(), kind: ti.types.ndarray(), n: ti.i32):
+        """Rows [0, n) from the generated particles (at rest, p = 0, pid = generation index); the rest of the
+        capacity zero, with pid = -1."""
+        for i in range(self.capacity):
+            xi = ti.Vector.zero(float, self.dim)
+            fi = ti.Vector.zero(float, self.dim)
+            ri, oi, ki, pi = 0.0, 0.0, 0, -1
+            if i < n:
+                for d in ti.static(range(self.dim)):
+                    xi[d] = x[i, d]
+                    fi[d] = face[i, d]
+                ri, oi, ki, pi = rho_ref[i], rho_open[i], kind[i], i
+            self.x[i] = xi
+            self.x_rest[i] = xi
+            self.face[i] = fi
+            self.v[i] = ti.Vector.zero(float, self.dim)
+            self.p[i] = 0.0
+            if ti.static(self.keeps_previous):
+                self.p_prev[i] = 0.0
+            self.rho_ref[i] = ri
+            self.rho_open[i] = oi
+            self.kind[i] = ki
+            self.pid[i] = pi
 
     def _np_float(self):
         return np.float64 if self.x.dtype == ti.f64 else np.float32
@@ -117,16 +129,15 @@ class Particles:
         """Reorder every persistent property so that new particle i is old particle order[i] (no ghosts may be
         present: they are made after the reorder)."""
         assert self.n[None] == self.rows[None], "drop the mirror ghosts before reordering"
-        for name in self.persistent:
-            self._gather(self._tmp[name], getattr(self, name), order)
-            self._copy(getattr(self, name), self._tmp[name])
+        self._permute(order)
 
     @ti.kernel
-    def _gather(self, dst: ti.template(), src: ti.template(), order: ti.template()):
-        for i in range(self.n[None]):
-            dst[i] = src[order[i]]
-
-    @ti.kernel
-    def _copy(self, dst: ti.template(), src: ti.template()):
-        for i in range(self.n[None]):
-            dst[i] = src[i]
+    def _permute(self, order: ti.template()):
+        """One launch for every persistent property: each is gathered into the scratch of its kind, then copied
+        back (the loops run one after another, so the fields of a kind can share one scratch)."""
+        for name in ti.static(self.persistent):
+            f, tmp = ti.static(getattr(self, name), self._tmp[name])
+            for i in range(self.n[None]):
+                tmp[i] = f[order[i]]
+            for i in range(self.n[None]):
+                f[i] = tmp[i]

@@ -37,11 +37,9 @@ class ProbeSampler:
         m = max(self.n, 1)
         self.pos = ti.Vector.field(particles.dim, float, shape=m)
         self.hydro = ti.field(ti.i32, shape=m)
-        self.value = ti.field(float, shape=m)
-        self.wet = ti.field(float, shape=m)
-        if self.n:
-            self.pos.from_numpy(np.array([p.position for p in probes], dtype=self.pos.to_numpy().dtype))
-            self.hydro.from_numpy(np.array([int(p.hydrostatic) for p in probes], dtype=np.int32))
+        if self.n:   # one kernel uploads the table (a from_numpy per field compiles a kernel per field)
+            self._upload(np.array([p.position for p in probes], np.float64),
+                         np.array([int(p.hydrostatic) for p in probes], np.int32))
         self.h_inv = 1.0 / h
         self.a_d = alpha(particles.dim, h)
         self.gravity = ti.Vector(list(gravity))
@@ -53,12 +51,21 @@ class ProbeSampler:
         if not self.n:
             self.last_wet = np.zeros(0)
             return np.zeros(0)
-        self._sample()
-        self.last_wet = self.wet.to_numpy()[: self.n].astype(np.float64)
-        return self.value.to_numpy()[: self.n].astype(np.float64)
+        out = np.empty((self.n, 2), np.float64)
+        self._sample(out)
+        self.last_wet = out[:, 1].copy()
+        return out[:, 0].copy()
 
     @ti.kernel
-    def _sample(self):
+    def _upload(self, pos: ti.types.ndarray(), hydro: ti.types.ndarray()):
+        for q in range(self.n):
+            for d in ti.static(range(self.pt.dim)):
+                self.pos[q][d] = pos[q, d]
+            self.hydro[q] = hydro[q]
+
+    @ti.kernel
+    def _sample(self, out: ti.types.ndarray()):
+        """out[q] = (Shepard pressure, wetness sum_j V_j W) of probe q."""
         g = self.grid
         for q in range(self.n):
             xq = self.pos[q]
@@ -82,8 +89,11 @@ class ProbeSampler:
                                 sw += w
                                 sp += w * pj
                                 sv += w * self.mass / self.pt.rho[j]
-            self.wet[q] = sv
-            self.value[q] = sp / sw if sw > 0 else 0.0
+            value = 0.0
+            if sw > 0:
+                value = sp / sw
+            out[q, 0] = value
+            out[q, 1] = sv
 
 
 def _wall_sets(scene, data):
@@ -175,18 +185,15 @@ class ForceSampler:
         self.F = ti.Vector.field(self.dim, float, shape=R)
         self.inv = ti.field(ti.i32, shape=particles.capacity)
         self.M = sum(len(m) for m in members)
-        if self.R:
-            self.member_pid.from_numpy(np.concatenate(members).astype(np.int32))
-            self.member_region.from_numpy(np.concatenate([np.full(len(m), r, np.int32)
-                                                          for r, m in enumerate(members)]))
+        if self.R:   # one kernel uploads the tables (a from_numpy per field compiles a kernel per field)
             # sensors divide by their columns times dx^(dim-1), which the cell ratio would cancel: forces only
             vol = [np.ones(len(m)) if r < len(self.sensors) else cell_volume_ratio(scene, data.x[m])
                    for r, m in enumerate(members)]
-            real = self.F.to_numpy().dtype   # the backend's float
-            self.member_volume.from_numpy(np.concatenate(vol).astype(real))
-            self.side_axis.from_numpy(np.array([s[0] for s in sides], np.int32))
-            self.side_sign.from_numpy(np.array([s[1] for s in sides], np.int32))
-            self.side_level.from_numpy(np.array([s[2] for s in sides], real))
+            self._upload(np.concatenate(members).astype(np.int32),
+                         np.concatenate([np.full(len(m), r, np.int32) for r, m in enumerate(members)]),
+                         np.concatenate(vol).astype(np.float64),
+                         np.array([s[0] for s in sides], np.int32), np.array([s[1] for s in sides], np.int32),
+                         np.array([s[2] for s in sides], np.float64))
         self.h_inv = 1.0 / h
         self.a_d = alpha(self.dim, h)
         self.mass, self.rho0 = float(mass), float(rho0)
@@ -198,8 +205,8 @@ class ForceSampler:
         if not self.R:
             return np.zeros(0), np.zeros(0)
         self._inverse()
-        self._force(pairs)
-        F = self.F.to_numpy()[: self.R].astype(np.float64)
+        F = np.empty((self.R, self.dim), np.float64)
+        self._force(pairs, F)
         ns = len(self.sensors)
         k = np.arange(ns)
         p = -F[k, self.normal_axis] * self.normal_sign / self.sensor_area if ns else np.zeros(0)
@@ -211,7 +218,21 @@ class ForceSampler:
             self.inv[self.pt.pid[i]] = i
 
     @ti.kernel
-    def _force(self, pairs: ti.template()):
+    def _upload(self, member_pid: ti.types.ndarray(), member_region: ti.types.ndarray(),
+                member_volume: ti.types.ndarray(), side_axis: ti.types.ndarray(), side_sign: ti.types.ndarray(),
+                side_level: ti.types.ndarray()):
+        for m in range(self.M):
+            self.member_pid[m] = member_pid[m]
+            self.member_region[m] = member_region[m]
+            self.member_volume[m] = member_volume[m]
+        for r in range(self.R):
+            self.side_axis[r] = side_axis[r]
+            self.side_sign[r] = side_sign[r]
+            self.side_level[r] = side_level[r]
+
+    @ti.kernel
+    def _force(self, pairs: ti.template(), out: ti.types.ndarray()):
+        """The force of each region into F, and into `out` (R x dim) for the host."""
         for r in range(self.R):
             self.F[r] = ti.Vector.zero(float, self.dim)
         for m in range(self.M):
@@ -236,6 +257,9 @@ class ForceSampler:
                             rho_j = self.rho0 if ti.static(self.reference_volume) else self.pt.rho[j]
                             acc += self.mass / rho_j * (self.pt.p[i] + self.pt.p[j]) * gw
             self.F[r] += -(self.mass / self.rho0) * self.member_volume[m] * acc
+        for r in range(self.R):
+            for d in ti.static(range(self.dim)):
+                out[r, d] = self.F[r][d]
 
 
 @ti.data_oriented
@@ -271,7 +295,6 @@ class LineSampler:
             band[k] = 2 * dx if fr.band is None else fr.band
             self.max_gap[k] = int(round((2 * dx if fr.max_gap is None else fr.max_gap) / dx))
         self.origin, self.direction = origin, direction
-        ftype = np.float64 if particles.x.dtype == ti.f64 else np.float32
         self.f_kind = ti.field(ti.i32, shape=G)
         self.f_pos = ti.Vector.field(2, float, shape=G)
         self.f_origin = ti.field(float, shape=G)
@@ -279,21 +302,16 @@ class LineSampler:
         self.f_band = ti.field(float, shape=G)
         self.count = ti.field(ti.i32, shape=(G, self.B))
         self.top = ti.field(float, shape=(G, self.B))
-        if self.G:
-            self.f_kind.from_numpy(self.kind)
-            self.f_pos.from_numpy(pos.astype(ftype))
-            self.f_origin.from_numpy(origin.astype(ftype))
-            self.f_dir.from_numpy(direction.astype(ftype))
-            self.f_band.from_numpy(band.astype(ftype))
+        if self.G:   # one kernel uploads the table (a from_numpy per field compiles a kernel per field)
+            self._upload(self.kind, pos, origin, direction, band)
         self.bed = float(tank.lo[vert])
 
     def sample(self) -> np.ndarray:
         if not self.G:
             return np.zeros(0)
-        self.count.fill(0)
-        self.top.fill(-1.0)
-        self._histogram()
-        count, top = self.count.to_numpy(), self.top.to_numpy()
+        count = np.empty((self.G, self.B), np.int32)
+        top = np.empty((self.G, self.B), np.float64)
+        self._histogram(count, top)
         out = np.empty(self.G)
         for k in range(self.G):
             occ = np.nonzero(count[k] > 0)[0]
@@ -306,7 +324,23 @@ class LineSampler:
         return out
 
     @ti.kernel
-    def _histogram(self):
+    def _upload(self, kind: ti.types.ndarray(), pos: ti.types.ndarray(), origin: ti.types.ndarray(),
+                direction: ti.types.ndarray(), band: ti.types.ndarray()):
+        for k in range(self.G):
+            self.f_kind[k] = kind[k]
+            for a in ti.static(range(2)):
+                self.f_pos[k][a] = pos[k, a]
+            self.f_origin[k] = origin[k]
+            self.f_dir[k] = direction[k]
+            self.f_band[k] = band[k]
+
+    @ti.kernel
+    def _histogram(self, count: ti.types.ndarray(), top: ti.types.ndarray()):
+        """Fluid particles counted in bins of dx along each gauge's line (count) with the farthest in each bin
+        (top, -1 where none), into the fields and, for the host, into `count` and `top` (G x B)."""
+        for k, b in self.count:
+            self.count[k, b] = 0
+            self.top[k, b] = -1.0
         vert = self.dim - 1
         for i in range(self.pt.n[None]):
             if self.pt.kind[i] == Kind.FLUID:
@@ -327,6 +361,9 @@ class LineSampler:
                         if b < self.B:
                             ti.atomic_add(self.count[k, b], 1)
                             ti.atomic_max(self.top[k, b], s)
+        for k, b in self.count:
+            count[k, b] = self.count[k, b]
+            top[k, b] = self.top[k, b]
 
 
 def probe_warnings(scene, wet) -> list[str]:
