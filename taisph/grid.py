@@ -27,14 +27,13 @@ class Scan:
         self.block = ti.field(ti.i32, shape=self.nb_cap)
 
     def __call__(self, src, out, n: int) -> int:
-        nb = (n + SCAN_BLOCK - 1) // SCAN_BLOCK
-        self._block_sums(src, n, nb)
-        self._scan_blocks(nb)
-        self._scan_within(src, out, n, nb)
+        self._scan(src, out, n, (n + SCAN_BLOCK - 1) // SCAN_BLOCK)
         return int(out[n])
 
     @ti.kernel
-    def _block_sums(self, src: ti.template(), n: ti.i32, nb: ti.i32):
+    def _scan(self, src: ti.template(), out: ti.template(), n: ti.i32, nb: ti.i32):
+        """One launch, three passes in order: each block's sum (parallel), the blocks' exclusive scan (serial),
+        the scan within each block from its offset (parallel)."""
         for b in range(nb):
             s = 0
             for k in range(SCAN_BLOCK):
@@ -42,20 +41,14 @@ class Scan:
                 if idx < n:
                     s += src[idx]
             self.block[b] = s
-
-    @ti.kernel
-    def _scan_blocks(self, nb: ti.i32):
         ti.loop_config(serialize=True)
-        for b in range(1):
+        for _ in range(1):
             acc = 0
             for k in range(nb):
                 s = self.block[k]
                 self.block[k] = acc
                 acc += s
             self.block[nb] = acc
-
-    @ti.kernel
-    def _scan_within(self, src: ti.template(), out: ti.template(), n: ti.i32, nb: ti.i32):
         for b in range(nb):
             acc = self.block[b]
             for k in range(SCAN_BLOCK):
