@@ -86,9 +86,10 @@ def test_pair_capacity_overflow_raises_before_writing():
         small.build_from_cells(grid, SUPPORT * h)
 
 
-# the 3D case (four 3D Simulations, 100 s of kernel compilation on 2 cores) runs with the slow suite, so that
-# the default run stays within 15 minutes; the 2D case walks the same code
-@pytest.mark.parametrize("dim,steps", [(2, 25), pytest.param(3, 4, marks=pytest.mark.slow)])
+# the slow suite: four Simulations each (2D about 25 s on 2 cores, 3D about 100 s), so that the default suite
+# stays within 5 minutes
+@pytest.mark.parametrize("dim,steps", [pytest.param(2, 25, marks=pytest.mark.slow(seconds=40)),
+                                       pytest.param(3, 4, marks=pytest.mark.slow(seconds=150))])
 def test_the_direct_neighbour_list_gives_the_verlet_list_run_bit_for_bit(dim, steps):
     """Numerics.neighbour_list="direct" walks the pairs within 2h from the cells at r^n and at r* instead of
     filtering them from a candidate list: the same pairs in the same order, so with shifting off a dam break
