@@ -1,15 +1,16 @@
 """A plane of symmetry by mirror ghosts (Scene.mirror): model half of a symmetric scene at half the cost.
 
-The plane is the tank's y = lo face. Every step, each particle of the scene nearer to the plane than the
-candidate radius (2h + skin) gets a ghost: a copy reflected across the plane (position, velocity, wall face and
-rest position with their y component negated, the correction matrix as R L R with R = diag(1, -1, 1), every
-scalar as it is). Other particles see ghosts as neighbours in every sum, so a particle near the plane has the
-full kernel support that the whole scene would give it, and the sensors, probes and force gauges near the plane
-read what the whole scene would. Ghosts have no equation of their own: the operators, the integrator and the
-pressure solve loop over the scene's rows only (Particles.rows), and `sync` copies a row's fresh values to its
-ghosts after each pass that computes them. In the pressure Poisson equation a ghost's pressure is its source's
-unknown (PressureSolver reads x[image[j]]), and since |x_i - R x_j| = |R x_i - x_j| the coupling of i to j's
-ghost equals that of j to i's ghost: the matrix stays symmetric and CG applies.
+The plane is the tank's y = lo face. Every step, each particle of the scene nearer to the plane than the candidate
+radius (2h + skin) gets a ghost: a copy reflected across the plane (position, velocity, acceleration, wall face and
+rest position with their y component negated, the correction matrix as R L R with R = diag(1, -1, 1), every scalar
+as it is). Other particles see ghosts as neighbours in every sum, so a particle near the plane has the full kernel
+support that the whole scene would give it, and the sensors, probes and force gauges near the plane read what the
+whole scene would. Ghosts have no equation of their own: the operators, the integrator and the pressure solve loop
+over the scene's rows only (Particles.rows), and `sync` copies a row's fresh values to its ghosts after each pass
+that writes them (Stepper._run, from the passes' declared writes: every property of CARRIED is fresh in every ghost
+at every pass boundary). In the pressure Poisson equation a ghost's pressure is its source's unknown
+(PressureSolver reads x[image[j]]), and since |x_i - R x_j| = |R x_i - x_j| the coupling of i to j's ghost equals
+that of j to i's ghost: the matrix stays symmetric and CG applies.
 
 A fluid particle that a step carries across the plane is folded back at the next step's start (position and
 velocity reflected), as its twin would cross the other way; the run file counts them (`folded`).
@@ -19,11 +20,17 @@ pressure across the air gap under a plate and reads suction there (docs/stabilit
 exactly what the water on the other side would.
 """
 
+import numpy as np
 import taichi as ti
 
 from .errors import ParticleCapacityError
 
 AXIS = 1  # the plane is normal to y
+
+# The properties that a pass reads at a neighbour j, which may be a ghost: a ghost must hold its source's fresh
+# value of each of them before the next pass reads it (Stepper._run syncs them after every pass that writes one).
+# The others (x0, v0, p_prev, rho_ref, ...) are read at a particle's own row only, or fixed and copied by `make`.
+CARRIED = ("x", "v", "p", "rho", "rho_n", "rho_fluid", "unknown", "L", "acc")
 
 
 def ghost_count(x, level: float, reach: float) -> int:
@@ -93,6 +100,10 @@ class Mirror:
         pt.kind[g] = pt.kind[i]
         pt.pid[g] = pt.pid[i]   # a ghost answers to its source's id (errors name that particle)
         pt.unknown[g] = pt.unknown[i]
+        pt.rho[g] = pt.rho[i]           # the rest of CARRIED: a ghost holds every property a neighbour reads
+        pt.rho_n[g] = pt.rho_n[i]
+        pt.rho_fluid[g] = pt.rho_fluid[i]
+        pt.acc[g] = self.reflect(pt.acc[i])
         if ti.static(self.has_prev):
             pt.p_prev[g] = pt.p_prev[i]
         pt.v[g] = self.reflect(pt.v[i])
@@ -152,6 +163,28 @@ class Mirror:
                 self._sync_vector(f)
             else:
                 self._sync_scalar(f)
+
+    def stale(self, names) -> list[str]:
+        """The named properties whose ghosts do not hold their source's value, reflected as `sync` reflects it
+        (numpy; for checks, Stepper.audit_writes)."""
+        rows, n = int(self.pt.rows[None]), int(self.pt.n[None])
+        src = self.pt.image.to_numpy()[rows:n]
+        out = []
+        for name in names:
+            a = getattr(self.pt, name).to_numpy()[:n]
+            want = a[src].copy()
+            if name in ("x", "x_rest"):
+                want[:, AXIS] = 2.0 * self.level - want[:, AXIS]
+            elif want.ndim == 3:
+                for b in range(self.dim):
+                    if b != AXIS:
+                        want[:, b, AXIS] *= -1
+                        want[:, AXIS, b] *= -1
+            elif want.ndim == 2:
+                want[:, AXIS] *= -1
+            if not np.array_equal(a[rows:n], want):
+                out.append(name)
+        return out
 
     @ti.kernel
     def _sync_scalar(self, f: ti.template()):

@@ -570,6 +570,10 @@ class PressureSolver:
             out[i] = self.apply_row(pairs, x, i)
 
     # -- Jacobi-preconditioned CG -------------------------------------------------------------------------
+    def zero_guess(self):
+        """The initial guess p = 0 (Numerics.pressure_guess = "zero")."""
+        self.pt.p.fill(0.0)
+
     @ti.kernel
     def extrapolate_guess(self, ratio: float, ready: ti.i32):
         """The initial guess p^n + ratio (p^n - p^{n-1}) for the unknowns (ratio = dt_n / dt_{n-1}; p^n where not

@@ -30,7 +30,7 @@ from .guards import StepGuards
 from .integrator import Integrator, time_step
 from .kinds import Kind
 from .methods import PREDICTOR_FRACTION
-from .mirror import Mirror, ghost_count
+from .mirror import CARRIED, Mirror, ghost_count
 from .kernels import SUPPORT
 from .operators import Operators
 from .outflow import Outflow
@@ -40,6 +40,37 @@ from .probes import ForceSampler, LineSampler, ProbeSampler, warn_probes
 from .scene import Scene
 
 PAIR_MARGIN = 1.3  # pair capacity over the lattice neighbour count (room for compression and disorder)
+
+# The particle properties (taisph.particles) that each pass of a step writes, by the pass's name; a number is the
+# position of an argument that is a property written too (density's `out`). `Stepper._run` runs a pass and then
+# hands a mirror plane's ghosts those of its writes that neighbour sums read (mirror.CARRIED), so the passes
+# declare their outputs here once and no call site synchronises the ghosts by hand. With `Stepper.audit_writes`
+# every pass is checked against its entry (tests/unit/test_mirror.py).
+WRITES = {
+    "density": ("rho", "rho_fluid", 1),
+    "fluid_correction": ("L",),
+    "correction": ("L",),
+    "viscous_acceleration": ("acc",),
+    "predictor": ("x", "v", "x0", "v0"),
+    "_move_paddle": ("x", "v"),
+    "classify": ("unknown", "p"),
+    "zero_guess": ("p",),
+    "extrapolate_guess": ("p", "p_prev"),
+    "surface_values": ("p",),
+    "assemble": (),
+    "find_isolated": ("unknown", "p"),
+    "solve": ("p",),
+    "solve_density": ("p",),
+    "restore_pressure": ("p",),
+    "pressure_acceleration": ("acc",),
+    "keep_acc": (),
+    "wall_contact": ("acc",),
+    "particle_contact": ("acc",),
+    "corrector": ("x", "v"),
+    "displace": ("x",),
+    "damp": ("v",),
+    "shift": ("x", "acc"),
+}
 
 
 class _NoMirror:
@@ -57,6 +88,8 @@ class _NoMirror:
 class Stepper(StepGuards):
     """A scene's particles, grid, operators and solvers, and one step of them (`step`); the run loop, snapshots and
     resume are taisph.simulation.Simulation's."""
+
+    audit_writes = False   # check every pass's writes against WRITES (tests; it reads every field twice a pass)
 
     def __init__(self, scene: Scene):
         self.backend = ensure_init()
@@ -158,6 +191,41 @@ class Stepper(StepGuards):
         return tuple(math.ceil(num.pair_room * c) + 64 for c in (cand, pairs))
 
     # -- one step -------------------------------------------------------------------------------------------
+    def _run(self, pass_, *args):
+        """Run one pass of the step, then sync to the ghosts the properties it writes (WRITES) that neighbour sums
+        read (mirror.CARRIED). Returns what the pass returns."""
+        writes = WRITES[pass_.__name__]
+        before = self._fields_now() if self.audit_writes else None
+        result = pass_(*args)
+        names = [w if isinstance(w, str) else self._name_of(args[w]) for w in writes]
+        if before is not None:
+            self._audit(pass_.__name__, before, names)
+        self.ghosts.sync(*[n for n in names if n in CARRIED])
+        if before is not None and self.mirror is not None:
+            stale = self.mirror.stale(CARRIED)
+            if stale:
+                raise AssertionError(f"after the pass {pass_.__name__!r} the ghosts' {stale} differ from their "
+                                     f"sources': a later pass would read stale values")
+        return result
+
+    def _name_of(self, field) -> str:
+        for name, f in vars(self.particles).items():
+            if f is field:
+                return name
+        raise ValueError(f"a pass wrote a field that is no particle property ({field!r}): WRITES names properties")
+
+    def _fields_now(self) -> dict:
+        rows = int(self.particles.rows[None])
+        return {name: f.to_numpy()[:rows] for name, f in vars(self.particles).items()
+                if isinstance(f, (ti.Field, ti.MatrixField)) and f.shape == (self.particles.capacity,)}
+
+    def _audit(self, name: str, before: dict, declared):
+        after = self._fields_now()
+        changed = {k for k in before if not np.array_equal(before[k], after[k], equal_nan=True)}
+        if changed - set(declared):
+            raise AssertionError(f"the pass {name!r} wrote {sorted(changed - set(declared))}, which WRITES does "
+                                 f"not declare (it declares {list(declared)})")
+
     def next_dt(self) -> float:
         num = self.scene.numerics
         return time_step(h=self.h, courant=num.courant, u_max=self._u_max,
@@ -238,20 +306,17 @@ class Stepper(StepGuards):
     def _predict(self, dt: float, k: int, t: float) -> tuple[float, float]:
         """Stage 2: rho^n, L^n, the viscous acceleration, u* and r* (Eqs. 6-9), the paddle at t^{n+1}. Returns the
         predictor's fraction of the step and its largest displacement."""
-        ops, mirror = self.ops, self.ghosts
-        ops.density(self.candidates, self.particles.rho_n)
-        mirror.sync("rho_n")
+        ops, run = self.ops, self._run
+        run(ops.density, self.candidates, self.particles.rho_n)
         self.particles.unknown.fill(1)  # every wall counts in L^n (the free surface is classified at r*)
         if self.corrected:   # L^n is read by the fluid rows' viscous term only: walls get theirs at r*
-            ops.fluid_correction(self.candidates)
-            mirror.sync("L")
-        ops.viscous_acceleration(self.candidates)
+            run(ops.fluid_correction, self.candidates)
+        run(ops.viscous_acceleration, self.candidates)
         fraction = PREDICTOR_FRACTION[self.scene.numerics.predictor]
-        dmax = self.integ.predictor(dt, fraction)
+        dmax = run(self.integ.predictor, dt, fraction)
         self._check_finite(k, t, "predictor")
         if self.motion is not None:  # the paddle at t^{n+1} for the projection
-            dmax = max(dmax, self._move_paddle(t + dt))
-        mirror.sync("x", "v")
+            dmax = max(dmax, run(self._move_paddle, t + dt))
         ti.sync()
         return fraction, dmax
 
@@ -276,15 +341,12 @@ class Stepper(StepGuards):
 
     def _fields_at_rstar(self) -> int:
         """Stage 3b: rho* (Eq. 12), the free surface (Eq. 20), L* (Eq. 17). Returns L's fallbacks."""
-        ops, mirror = self.ops, self.ghosts
-        ops.density(self.pairs, self.particles.rho)
-        mirror.sync("rho", "rho_fluid")
-        self.ppe.classify(self.pairs)
-        mirror.sync("unknown", "p")
+        ops, run = self.ops, self._run
+        run(ops.density, self.pairs, self.particles.rho)
+        run(self.ppe.classify, self.pairs)
         l_fallbacks = 0
         if self.corrected:
-            ops.correction(self.pairs)
-            mirror.sync("L")
+            run(ops.correction, self.pairs)
             l_fallbacks = int(ops.fallbacks[None])
         ti.sync()
         return l_fallbacks
@@ -292,17 +354,16 @@ class Stepper(StepGuards):
     def _solve_pressure(self, dt: float, k: int, t: float):
         """Stage 4: the PPE's guess, assembly (Eq. 19 with the source of Numerics.source), the cut-off water
         check and the CG solve. Returns the solve's SolveInfo and the Isolation found."""
-        ppe, mirror, num = self.ppe, self.ghosts, self.scene.numerics
+        ppe, run, num = self.ppe, self._run, self.scene.numerics
         guess = num.pressure_guess
         if guess == "zero":
-            self.particles.p.fill(0.0)
+            run(ppe.zero_guess)
         elif guess == "extrapolated":
-            ppe.extrapolate_guess(dt / self._dt_last if self._dt_last else 0.0, int(self._dt_last > 0))
+            run(ppe.extrapolate_guess, dt / self._dt_last if self._dt_last else 0.0, int(self._dt_last > 0))
         if ppe.half_spacing:
-            ppe.surface_values(self.pairs)
-            mirror.sync("p")
-        ppe.assemble(self.pairs, dt)
-        iso = ppe.find_isolated(self.pairs, anchor=num.isolated_water == "anchor")
+            run(ppe.surface_values, self.pairs)
+        run(ppe.assemble, self.pairs, dt)
+        iso = run(ppe.find_isolated, self.pairs, num.isolated_water == "anchor")
         if iso.unknowns and not iso.anchored:
             raise PressureSolveError(
                 f"water is cut off from every free-surface (p = 0) particle: {iso.unknowns} unknowns in "
@@ -311,9 +372,8 @@ class Stepper(StepGuards):
                 f"Numerics.isolated_water = 'anchor' sets each body's least dense particle to p = 0 instead",
                 step=k, time=t + dt, unknowns=iso.unknowns, bodies=iso.bodies, **self._where(iso.particle))
         if iso.anchored:  # the plate's wall rows read which neighbours are unknowns: assemble again
-            mirror.sync("unknown", "p")
-            ppe.assemble(self.pairs, dt)
-        info = ppe.solve(self.pairs)
+            run(ppe.assemble, self.pairs, dt)
+        info = run(ppe.solve, self.pairs)
         ti.sync()
         return info, iso
 
@@ -322,7 +382,7 @@ class Stepper(StepGuards):
         pressure acceleration (Eq. 18), the contact rules, the corrector and position update (Eqs. 13, 15), the
         damping zone, sensors and forces, gauges, shifting. Returns (largest |p|, particles held by the wall
         and the particle contact rules, the density correction's CG iterations)."""
-        ops, ppe, integ, mirror = self.ops, self.ppe, self.integ, self.ghosts
+        ops, ppe, integ, run = self.ops, self.ppe, self.integ, self._run
         num = self.scene.numerics
         self._require_converged(info, "the pressure solve", k, t + dt)
         p_big, p_probe, p_cap = self._check_pressure(dt, k, t, info, fraction, dmax)
@@ -330,46 +390,41 @@ class Stepper(StepGuards):
             self._sample_walls(k, t + dt, p_probe, p_cap)
         density_cg = 0
         if self.dr is not None:   # source "projection": the density error is corrected in positions only
-            dinfo = ppe.solve_density(self.pairs, num.density_relaxation)
+            dinfo = run(ppe.solve_density, self.pairs, num.density_relaxation)   # the ghosts take psi as p
             self._require_converged(dinfo, "the density correction's solve", k, t + dt)
             density_cg = dinfo.iterations
-            mirror.sync("p")   # the ghosts take their sources' psi, as they took p
-            ops.pressure_acceleration(self.pairs)   # -grad(psi)/rho0: the displacement itself
-            integ.keep_acc(self.dr)
-            ppe.restore_pressure()
-            mirror.sync("p")
-        ops.pressure_acceleration(self.pairs)
+            run(ops.pressure_acceleration, self.pairs)   # -grad(psi)/rho0: the displacement itself
+            run(integ.keep_acc, self.dr)
+            run(ppe.restore_pressure)
+        run(ops.pressure_acceleration, self.pairs)
         held = 0
         if num.wall_contact > 0 or num.plate_contact > 0 or num.plate_top_contact > 0:
-            held = int(ops.wall_contact(self.pairs, dt, num.wall_contact * self.scene.dx,
-                                        num.plate_contact * self.scene.dx, num.plate_top_contact * self.scene.dx))
-        mirror.sync("acc")  # the particle contact rule reads its neighbours' accelerations
+            held = int(run(ops.wall_contact, self.pairs, dt, num.wall_contact * self.scene.dx,
+                           num.plate_contact * self.scene.dx, num.plate_top_contact * self.scene.dx))
         pheld = 0
-        if self.contact_du is not None:
-            pheld = int(ops.particle_contact(self.pairs, dt, num.particle_contact * self.scene.dx,
-                                             self.contact_du))
-        integ.corrector(dt)
+        if self.contact_du is not None:   # reads its neighbours' accelerations: the ghosts' are synced
+            pheld = int(run(ops.particle_contact, self.pairs, dt, num.particle_contact * self.scene.dx,
+                            self.contact_du))
+        run(integ.corrector, dt)
         if self.dr is not None:
-            integ.displace(self.dr)
+            run(integ.displace, self.dr)
         self._check_finite(k, t + dt, "corrector")
         if self.scene.damping is not None:
             dz = self.scene.damping
-            integ.damp(dt, dz.x0, dz.x1, dz.sigma_max)
-        mirror.sync("x", "v")
+            run(integ.damp, dt, dz.x0, dz.x1, dz.sigma_max)
         if self.walls_after_corrector:
             self._sample_walls(k, t + dt, p_probe, p_cap)
         self._u_max = integ.max_speed()
         self.samples["gauges"] = self.gauges.sample()
         self._check_gauges(k, t + dt)
         if num.shifting > 0:
-            ops.shift(self.candidates, num.shifting, dt, num.shifting_speed * math.sqrt(self.scene.material.g * self.h))
-            mirror.sync("x")
+            run(ops.shift, self.candidates, num.shifting, dt,
+                num.shifting_speed * math.sqrt(self.scene.material.g * self.h))
         ti.sync()
         return p_big, held, pheld, density_cg
 
     def _check_pressure(self, dt: float, k: int, t: float, info, fraction: float, dmax: float):
-        """The solve's answer within the physical bound (PressureSolveError otherwise), the ghosts' pressure, the
-        probes sampled. Returns (largest |p|, the probes' values, the bound)."""
+        """The solve's answer within the physical bound (PressureSolveError otherwise), the probes sampled. Returns (largest |p|, the probes' values, the bound)."""
         num = self.scene.numerics
         u_star = dmax / (fraction * dt) if fraction > 0 else self._u_max  # the predictor's fastest particle
         p_cap = self.pressure_cap(max(self._u_max, u_star))
@@ -380,7 +435,6 @@ class Stepper(StepGuards):
                                      f"= {p_cap:.3g} Pa", step=k, time=t + dt, iterations=info.iterations,
                                      residual=f"{info.residual:.3e}", unknowns=info.unknowns,
                                      pressure=f"{p_big:.3g} Pa", **self._where(worst))
-        self.ghosts.sync("p")
         return p_big, self.probes.sample(), p_cap
 
     def _take_out_spray(self, step: int, time: float, pids=None) -> int:

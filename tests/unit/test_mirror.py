@@ -61,12 +61,14 @@ def pair_of_runs(request):
     so where two faces meet (the block's foot on the bed) the half's ghosts and the whole's twins, listed in
     other orders, are held alike. The rule as it was before, face by face in the neighbour list's order, put
     the half 23 Pa off the whole here. Both preconditioners: the multilevel one counts a ghost's coupling in
-    its source's block. The projection: its density correction's solve and displacement see the ghosts too."""
+    its source's block. The projection: its density correction's solve and displacement see the ghosts too,
+    and its run has an artificial viscosity, whose sum reads the ghosts' densities at r^n."""
     steps = 6
     out = {}
     for mirror in (False, True):
         preset, preconditioner = request.param
-        sim = Simulation(block_in_water(mirror, preset, cg_preconditioner=preconditioner))
+        sim = Simulation(block_in_water(mirror, preset, cg_preconditioner=preconditioner,
+                                        artificial_viscosity=0.05 if preset == "projection" else 0.0))
         x0 = sim.data.x.copy()
         for _ in range(steps):
             sim.step()
@@ -88,6 +90,21 @@ def test_a_mirrored_half_reproduces_the_whole_scene_particle_for_particle(pair_o
     assert np.abs(h["x"] - w["x"][idx]).max() < eps * DX
     assert np.abs(h["v"] - w["v"][idx]).max() < eps
     assert np.abs(h["rho"] - w["rho"][idx]).max() < eps * 1000.0
+
+
+def test_with_viscosity_between_particles_the_half_is_the_whole_to_round_off(pair_of_runs, tol):
+    """The viscous sum at r^n reads its neighbours' densities there. When the ghosts' rho was synced only at r*,
+    they carried the last step's into it, and six steps put the half 9e-10 m and 2e-8 m/s off the whole here
+    (artificial viscosity 0.05); with every written property synced after its pass they agree to round-off
+    (2e-16 m and 1e-15 m/s measured)."""
+    (ws, wx0, w, _, _), (hs, hx0, h, _, _) = pair_of_runs[False], pair_of_runs[True]
+    if hs.scene.numerics.artificial_viscosity == 0:
+        pytest.skip("this pair of runs has no viscosity between particles (only the projection's has)")
+    at = {k: i for i, k in enumerate(_key(wx0))}
+    idx = np.array([at[k] for k in _key(hx0)])
+    eps = 1e-11 if tol < 1e-6 else 1e-3   # f64; f32 on a GPU
+    assert np.abs(h["x"] - w["x"][idx]).max() < eps * DX
+    assert np.abs(h["v"] - w["v"][idx]).max() < eps
 
 
 def test_the_half_reads_the_whole_scenes_sensor_and_half_its_force(pair_of_runs, tol):
@@ -154,3 +171,46 @@ def test_more_ghosts_than_room_stops_the_run_with_a_named_error(tmp_path):
     assert e.value.step == 3 and e.value.where["ghosts"] > e.value.where["room"]
     run = taisph.read_run(tmp_path / "crowd.h5")
     assert run.attrs["status"] == "error" and run.scene.mirror
+
+
+def test_every_pass_writes_only_what_it_declares_and_leaves_no_ghost_stale(monkeypatch):
+    """The stepper syncs the mirror's ghosts after each pass with the properties that the pass declares
+    (stepper.WRITES), not by hand. With Stepper.audit_writes on, three steps of the mirrored 3D plate (the paddle,
+    the damping zone, the projection's density correction, shifting and the contact rules) check every pass:
+    it changes no property its entry leaves out, and after it every ghost holds its source's value of every
+    property a neighbour reads (mirror.CARRIED). A pass that wrote an undeclared property, or a sync left out,
+    fails here by name; before the runner, the ghosts' rho at r^n was last step's (the viscous term and L^n read
+    it)."""
+    from taisph import scenes
+    from taisph.stepper import WRITES, Stepper
+
+    monkeypatch.setattr(Stepper, "audit_writes", True)
+    seen = []
+    run = Stepper._run
+    monkeypatch.setattr(Stepper, "_run", lambda self, pass_, *a: (seen.append(pass_.__name__), run(self, pass_, *a))[1])
+    sim = Simulation(scenes.plate_impact(dim=3, dx=0.1, symmetry=True, particle_contact=0.5,
+                                         pressure_guess="extrapolated"))
+    for _ in range(3):
+        sim.step()
+    assert sim.mirror.n_ghost > 0
+    unused = set(WRITES) - set(seen) - {"zero_guess"}   # the guess is "extrapolated" here
+    assert not unused, f"passes of WRITES that these steps never ran: {sorted(unused)}"
+
+
+def test_the_audit_names_an_undeclared_write_and_a_sync_left_out(monkeypatch):
+    """The audit itself can fail: a pass whose entry leaves out the pressure it writes is named, and so is a
+    ghost left stale when the sync of L is skipped."""
+    from taisph import scenes
+    from taisph import stepper
+    from taisph.mirror import Mirror
+
+    scene = scenes.plate_impact(dim=3, dx=0.1, symmetry=True)
+    monkeypatch.setattr(stepper.Stepper, "audit_writes", True)
+    with monkeypatch.context() as m:
+        m.setitem(stepper.WRITES, "restore_pressure", ())
+        with pytest.raises(AssertionError, match="'restore_pressure' wrote \\['p'\\]"):
+            Simulation(scene).step()
+    sync = Mirror.sync
+    monkeypatch.setattr(Mirror, "sync", lambda self, *names: sync(self, *[n for n in names if n != "L"]))
+    with pytest.raises(AssertionError, match="correction' the ghosts' \\['L'\\] differ"):
+        Simulation(scene).step()
