@@ -105,6 +105,19 @@ class CellGrid:
                 ok = False
         return ok
 
+    @ti.func
+    def walk(self, x, i, task: ti.template(), ctx: ti.template()):
+        """task(i, j, ctx) for every particle j binned in the 3^dim cells around the point x (the cell walk of every
+        search: the pair lists, their sizing, the probes); ctx is the caller's local ti.Struct, passed by
+        reference. In-cell order is the binning's, so every sum over the walk repeats bit for bit."""
+        ci = self.cell_coord(x)
+        for off in ti.static(ti.grouped(ti.ndrange(*([(-1, 2)] * self.dim)))):
+            c = ci + off
+            if self.inside(c):
+                cell = self.linear(c)
+                for s in range(self.start[cell], self.start[cell + 1]):
+                    task(i, self.members[s], ctx)
+
     def bin(self, step: int = 0, time: float = 0.0):
         """Sort particle indices by cell. Raises ParticleEscapeError if a particle is outside the grid."""
         self.escaped[None] = 0
@@ -139,19 +152,15 @@ class CellGrid:
     @ti.kernel
     def _count_pairs(self, r2: float):
         for i in range(self.pt.n[None]):
-            xi = self.pt.x[i]
-            ci = self.cell_coord(xi)
-            k = 0
-            for off in ti.static(ti.grouped(ti.ndrange(*([(-1, 2)] * self.dim)))):
-                c = ci + off
-                if self.inside(c):
-                    cell = self.linear(c)
-                    for s in range(self.start[cell], self.start[cell + 1]):
-                        j = self.members[s]
-                        d = xi - self.pt.x[j]
-                        if j != i and d.dot(d) < r2:
-                            k += 1
-            ti.atomic_add(self.pair_total[None], ti.cast(k, ti.i64))
+            ctx = ti.Struct(xi=self.pt.x[i], r2=r2, k=0)
+            self.walk(ctx.xi, i, self._count_near, ctx)
+            ti.atomic_add(self.pair_total[None], ti.cast(ctx.k, ti.i64))
+
+    @ti.func
+    def _count_near(self, i, j, ctx: ti.template()):
+        d = ctx.xi - self.pt.x[j]
+        if j != i and d.dot(d) < ctx.r2:
+            ctx.k += 1
 
     @ti.kernel
     def _count(self):
@@ -251,22 +260,18 @@ class PairList:
     @ti.kernel
     def _cells_pass(self, grid: ti.template(), r2: float, write: ti.i32):
         for i in range(self.pt.rows[None]):
-            xi = self.pt.x[i]
-            ci = grid.cell_coord(xi)
-            k = 0
             base = 0
             if write:
                 base = self.start[i]
-            for off in ti.static(ti.grouped(ti.ndrange(*([(-1, 2)] * grid.dim)))):
-                c = ci + off
-                if grid.inside(c):
-                    cell = grid.linear(c)
-                    for s in range(grid.start[cell], grid.start[cell + 1]):
-                        jj = grid.members[s]
-                        if jj != i:
-                            k = self._take(xi, jj, r2, write, base, k)
+            ctx = ti.Struct(xi=self.pt.x[i], r2=r2, write=write, base=base, k=0)
+            grid.walk(ctx.xi, i, self._take_near, ctx)
             if not write:
-                self.count[i] = k
+                self.count[i] = ctx.k
+
+    @ti.func
+    def _take_near(self, i, jj, ctx: ti.template()):
+        if jj != i:
+            ctx.k = self._take(ctx.xi, jj, ctx.r2, ctx.write, ctx.base, ctx.k)
 
     @ti.kernel
     def _filter_pass(self, other: ti.template(), r2: float, write: ti.i32):

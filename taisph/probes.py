@@ -66,34 +66,29 @@ class ProbeSampler:
     @ti.kernel
     def _sample(self, out: ti.types.ndarray()):
         """out[q] = (Shepard pressure, wetness sum_j V_j W) of probe q."""
-        g = self.grid
         for q in range(self.n):
-            xq = self.pos[q]
-            cq = g.cell_coord(xq)
-            sw = 0.0
-            sp = 0.0
-            sv = 0.0
-            for off in ti.static(ti.grouped(ti.ndrange(*([(-1, 2)] * g.dim)))):
-                c = cq + off
-                if g.inside(c):
-                    cell = g.linear(c)
-                    for s in range(g.start[cell], g.start[cell + 1]):
-                        j = g.members[s]
-                        if self.pt.kind[j] == Kind.FLUID:
-                            d = xq - self.pt.x[j]
-                            if d.dot(d) < self.r2:
-                                w = w_cubic(d.norm(), self.h_inv, self.a_d)
-                                pj = self.pt.p[j]
-                                if self.hydro[q]:
-                                    pj += self.pt.rho[j] * self.gravity.dot(d)
-                                sw += w
-                                sp += w * pj
-                                sv += w * self.mass / self.pt.rho[j]
+            ctx = ti.Struct(xq=self.pos[q], hydro=self.hydro[q], sw=0.0, sp=0.0, sv=0.0)
+            self.grid.walk(ctx.xq, q, self._add, ctx)
             value = 0.0
-            if sw > 0:
-                value = sp / sw
+            if ctx.sw > 0:
+                value = ctx.sp / ctx.sw
             out[q, 0] = value
-            out[q, 1] = sv
+            out[q, 1] = ctx.sv
+
+    @ti.func
+    def _add(self, q, j, ctx: ti.template()):
+        """Fluid particle j's part of probe q's sums (within 2h): the kernel weight, the pressure (with the
+        hydrostatic term where asked) and the volume."""
+        if self.pt.kind[j] == Kind.FLUID:
+            d = ctx.xq - self.pt.x[j]
+            if d.dot(d) < self.r2:
+                w = w_cubic(d.norm(), self.h_inv, self.a_d)
+                pj = self.pt.p[j]
+                if ctx.hydro:
+                    pj += self.pt.rho[j] * self.gravity.dot(d)
+                ctx.sw += w
+                ctx.sp += w * pj
+                ctx.sv += w * self.mass / self.pt.rho[j]
 
 
 def _wall_sets(scene, data):
