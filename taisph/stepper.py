@@ -191,20 +191,21 @@ class Stepper(StepGuards):
         return tuple(math.ceil(num.pair_room * c) + 64 for c in (cand, pairs))
 
     # -- one step -------------------------------------------------------------------------------------------
-    def _run(self, pass_, *args):
-        """Run one pass of the step, then sync to the ghosts the properties it writes (WRITES) that neighbour sums
-        read (mirror.CARRIED). Returns what the pass returns."""
-        writes = WRITES[pass_.__name__]
+    def _run(self, part, name: str, *args):
+        """Run the pass `name` of `part` (an operator, solver or integrator, or the stepper), then sync to the
+        ghosts the properties it writes (WRITES[name]) that neighbour sums read (mirror.CARRIED). Returns what the
+        pass returns."""
+        writes = WRITES[name]
         before = self._fields_now() if self.audit_writes else None
-        result = pass_(*args)
+        result = getattr(part, name)(*args)
         names = [w if isinstance(w, str) else self._name_of(args[w]) for w in writes]
         if before is not None:
-            self._audit(pass_.__name__, before, names)
+            self._audit(name, before, names)
         self.ghosts.sync(*[n for n in names if n in CARRIED])
         if before is not None and self.mirror is not None:
             stale = self.mirror.stale(CARRIED)
             if stale:
-                raise AssertionError(f"after the pass {pass_.__name__!r} the ghosts' {stale} differ from their "
+                raise AssertionError(f"after the pass {name!r} the ghosts' {stale} differ from their "
                                      f"sources': a later pass would read stale values")
         return result
 
@@ -249,8 +250,9 @@ class Stepper(StepGuards):
 
     def step(self, dt: float | None = None) -> dict:
         """One step of the projection (the module docstring's five stages); returns its statistics, which the
-        run file's per-step columns record (`last_stats`). The stages' wall times: wall_neighbour (binning and
-        the lists), wall_operators (the SPH sums), wall_pressure (assembly and solve), wall_step (all)."""
+        run file's per-step columns record (`last_stats`). The stages' wall-clock seconds: elapsed_neighbour
+        (binning and the lists), elapsed_operators (the SPH sums), elapsed_pressure (assembly and solve),
+        elapsed_step (all)."""
         k, t = self.step_count + 1, self.t
         self._out_new = None
         if dt is None:
@@ -284,8 +286,8 @@ class Stepper(StepGuards):
             anchored=iso.anchored, cut_off=iso.unknowns, graph_sweeps=iso.sweeps, cg_restarts=info.restarts,
             cg_floor=info.floor, density_cg=density_cg,
             p_max=p_big,
-            wall_neighbour=(c1 - c0) + (c3 - c2), wall_operators=(c2 - c1) + (c4 - c3) + (c6 - c5),
-            wall_pressure=c5 - c4, wall_step=c6 - c0)
+            elapsed_neighbour=(c1 - c0) + (c3 - c2), elapsed_operators=(c2 - c1) + (c4 - c3) + (c6 - c5),
+            elapsed_pressure=c5 - c4, elapsed_step=c6 - c0)
         return self.last_stats
 
     def _bin_at_rn(self, k: int, t: float) -> tuple[int, int]:
@@ -307,16 +309,16 @@ class Stepper(StepGuards):
         """Stage 2: rho^n, L^n, the viscous acceleration, u* and r* (Eqs. 6-9), the paddle at t^{n+1}. Returns the
         predictor's fraction of the step and its largest displacement."""
         ops, run = self.ops, self._run
-        run(ops.density, self.candidates, self.particles.rho_n)
+        run(ops, "density", self.candidates, self.particles.rho_n)
         self.particles.unknown.fill(1)  # every wall counts in L^n (the free surface is classified at r*)
         if self.corrected:   # L^n is read by the fluid rows' viscous term only: walls get theirs at r*
-            run(ops.fluid_correction, self.candidates)
-        run(ops.viscous_acceleration, self.candidates)
+            run(ops, "fluid_correction", self.candidates)
+        run(ops, "viscous_acceleration", self.candidates)
         fraction = PREDICTOR_FRACTION[self.scene.numerics.predictor]
-        dmax = run(self.integ.predictor, dt, fraction)
+        dmax = run(self.integ, "predictor", dt, fraction)
         self._check_finite(k, t, "predictor")
         if self.motion is not None:  # the paddle at t^{n+1} for the projection
-            dmax = max(dmax, run(self._move_paddle, t + dt))
+            dmax = max(dmax, run(self, "_move_paddle", t + dt))
         ti.sync()
         return fraction, dmax
 
@@ -342,11 +344,11 @@ class Stepper(StepGuards):
     def _fields_at_rstar(self) -> int:
         """Stage 3b: rho* (Eq. 12), the free surface (Eq. 20), L* (Eq. 17). Returns L's fallbacks."""
         ops, run = self.ops, self._run
-        run(ops.density, self.pairs, self.particles.rho)
-        run(self.ppe.classify, self.pairs)
+        run(ops, "density", self.pairs, self.particles.rho)
+        run(self.ppe, "classify", self.pairs)
         l_fallbacks = 0
         if self.corrected:
-            run(ops.correction, self.pairs)
+            run(ops, "correction", self.pairs)
             l_fallbacks = int(ops.fallbacks[None])
         ti.sync()
         return l_fallbacks
@@ -357,13 +359,13 @@ class Stepper(StepGuards):
         ppe, run, num = self.ppe, self._run, self.scene.numerics
         guess = num.pressure_guess
         if guess == "zero":
-            run(ppe.zero_guess)
+            run(ppe, "zero_guess")
         elif guess == "extrapolated":
-            run(ppe.extrapolate_guess, dt / self._dt_last if self._dt_last else 0.0, int(self._dt_last > 0))
+            run(ppe, "extrapolate_guess", dt / self._dt_last if self._dt_last else 0.0, int(self._dt_last > 0))
         if ppe.half_spacing:
-            run(ppe.surface_values, self.pairs)
-        run(ppe.assemble, self.pairs, dt)
-        iso = run(ppe.find_isolated, self.pairs, num.isolated_water == "anchor")
+            run(ppe, "surface_values", self.pairs)
+        run(ppe, "assemble", self.pairs, dt)
+        iso = run(ppe, "find_isolated", self.pairs, num.isolated_water == "anchor")
         if iso.unknowns and not iso.anchored:
             raise PressureSolveError(
                 f"water is cut off from every free-surface (p = 0) particle: {iso.unknowns} unknowns in "
@@ -372,8 +374,8 @@ class Stepper(StepGuards):
                 f"Numerics.isolated_water = 'anchor' sets each body's least dense particle to p = 0 instead",
                 step=k, time=t + dt, unknowns=iso.unknowns, bodies=iso.bodies, **self._where(iso.particle))
         if iso.anchored:  # the plate's wall rows read which neighbours are unknowns: assemble again
-            run(ppe.assemble, self.pairs, dt)
-        info = run(ppe.solve, self.pairs)
+            run(ppe, "assemble", self.pairs, dt)
+        info = run(ppe, "solve", self.pairs)
         ti.sync()
         return info, iso
 
@@ -390,41 +392,42 @@ class Stepper(StepGuards):
             self._sample_walls(k, t + dt, p_probe, p_cap)
         density_cg = 0
         if self.dr is not None:   # source "projection": the density error is corrected in positions only
-            dinfo = run(ppe.solve_density, self.pairs, num.density_relaxation)   # the ghosts take psi as p
+            dinfo = run(ppe, "solve_density", self.pairs, num.density_relaxation)   # the ghosts take psi as p
             self._require_converged(dinfo, "the density correction's solve", k, t + dt)
             density_cg = dinfo.iterations
-            run(ops.pressure_acceleration, self.pairs)   # -grad(psi)/rho0: the displacement itself
-            run(integ.keep_acc, self.dr)
-            run(ppe.restore_pressure)
-        run(ops.pressure_acceleration, self.pairs)
+            run(ops, "pressure_acceleration", self.pairs)   # -grad(psi)/rho0: the displacement itself
+            run(integ, "keep_acc", self.dr)
+            run(ppe, "restore_pressure")
+        run(ops, "pressure_acceleration", self.pairs)
         held = 0
         if num.wall_contact > 0 or num.plate_contact > 0 or num.plate_top_contact > 0:
-            held = int(run(ops.wall_contact, self.pairs, dt, num.wall_contact * self.scene.dx,
+            held = int(run(ops, "wall_contact", self.pairs, dt, num.wall_contact * self.scene.dx,
                            num.plate_contact * self.scene.dx, num.plate_top_contact * self.scene.dx))
         pheld = 0
         if self.contact_du is not None:   # reads its neighbours' accelerations: the ghosts' are synced
-            pheld = int(run(ops.particle_contact, self.pairs, dt, num.particle_contact * self.scene.dx,
+            pheld = int(run(ops, "particle_contact", self.pairs, dt, num.particle_contact * self.scene.dx,
                             self.contact_du))
-        run(integ.corrector, dt)
+        run(integ, "corrector", dt)
         if self.dr is not None:
-            run(integ.displace, self.dr)
+            run(integ, "displace", self.dr)
         self._check_finite(k, t + dt, "corrector")
         if self.scene.damping is not None:
             dz = self.scene.damping
-            run(integ.damp, dt, dz.x0, dz.x1, dz.sigma_max)
+            run(integ, "damp", dt, dz.x0, dz.x1, dz.sigma_max)
         if self.walls_after_corrector:
             self._sample_walls(k, t + dt, p_probe, p_cap)
         self._u_max = integ.max_speed()
         self.samples["gauges"] = self.gauges.sample()
         self._check_gauges(k, t + dt)
         if num.shifting > 0:
-            run(ops.shift, self.candidates, num.shifting, dt,
+            run(ops, "shift", self.candidates, num.shifting, dt,
                 num.shifting_speed * math.sqrt(self.scene.material.g * self.h))
         ti.sync()
         return p_big, held, pheld, density_cg
 
     def _check_pressure(self, dt: float, k: int, t: float, info, fraction: float, dmax: float):
-        """The solve's answer within the physical bound (PressureSolveError otherwise), the probes sampled. Returns (largest |p|, the probes' values, the bound)."""
+        """The solve's answer within the physical bound (PressureSolveError otherwise), the probes sampled.
+        Returns (largest |p|, the probes' values, the bound)."""
         num = self.scene.numerics
         u_star = dmax / (fraction * dt) if fraction > 0 else self._u_max  # the predictor's fastest particle
         p_cap = self.pressure_cap(max(self._u_max, u_star))

@@ -187,7 +187,7 @@ def test_every_pass_writes_only_what_it_declares_and_leaves_no_ghost_stale(monke
     monkeypatch.setattr(Stepper, "audit_writes", True)
     seen = []
     run = Stepper._run
-    monkeypatch.setattr(Stepper, "_run", lambda self, pass_, *a: (seen.append(pass_.__name__), run(self, pass_, *a))[1])
+    monkeypatch.setattr(Stepper, "_run", lambda self, part, name, *a: (seen.append(name), run(self, part, name, *a))[1])
     sim = Simulation(scenes.plate_impact(dim=3, dx=0.1, symmetry=True, particle_contact=0.5,
                                          pressure_guess="extrapolated"))
     for _ in range(3):
