@@ -48,8 +48,8 @@ def main(argv=None):
     print(f"bed probe {run.probes['bed'][late].mean() / (rho * g * d):.4f} of rho g d (mean over the second half); "
           f"RMS p(z) error {rms:.4f} of rho g d; largest speed "
           f"{run.steps['max_speed'][late].max() / math.sqrt(g * d):.5f} of sqrt(g d)")
-    print(f"{run.steps['wall_step'].sum():.1f} s wall, {len(run.t)} steps, "
-          f"{sim.n * len(run.t) / run.steps['wall_step'].sum():.3g} particle-steps/s -> {out / 'run.h5'}")
+    print(f"{run.steps['elapsed_step'].sum():.1f} s wall, {len(run.t)} steps, "
+          f"{sim.n * len(run.t) / run.steps['elapsed_step'].sum():.3g} particle-steps/s -> {out / 'run.h5'}")
     return 0
 
 

@@ -106,7 +106,7 @@ def row_of(path: pathlib.Path) -> dict:
     return dict(file=str(path), variant=scene.numerics.variant, dx=scene.dx, H_over_dx=scene.wave_maker.H / scene.dx,
                 waves=s["windows"], t_end=s["t_end"], status=run.attrs.get("status", "?"),
                 particles=cost.get("particles", particles_of(run)),
-                wall_s=cost.get("wall_s", float(np.sum(run.steps["wall_step"]))),
+                wall_s=cost.get("wall_s", float(np.sum(run.steps["elapsed_step"]))),
                 **{k: s[k] for f in FIGURES for k in f[:2]},
                 row_significant=row_means(s), peak_range=s["peak_range"], duration=s["duration"],
                 support_time=s["support_time"], sensor_period=s["sensor_period"],

@@ -118,7 +118,7 @@ def run_case(n_target: int, steps: int, warmup: int = 2, preconditioner: str = "
             ti.profiler.print_kernel_profiler_info("count")
         finally:
             sys.stdout = stdout
-    wall = sum(r["wall_step"] for r in rows)
+    wall = sum(r["elapsed_step"] for r in rows)
     ppe = sim.ppe
     k = 10
     t0 = time.perf_counter()
@@ -139,10 +139,10 @@ def run_case(n_target: int, steps: int, warmup: int = 2, preconditioner: str = "
         case=f"hydrostatic3d_{sim.n // 1000}k_{preconditioner}_{neighbour_list}", preconditioner=preconditioner,
         neighbour_list=neighbour_list, n_particles=sim.n, n_fluid=sim.data.n_fluid, dx=sc.dx,
         steps=steps, wall_s=wall, ms_per_step=1e3 * wall / steps,
-        ms_neighbour=1e3 * statistics.mean(r["wall_neighbour"] for r in rows),
-        ms_operators=1e3 * statistics.mean(r["wall_operators"] for r in rows),
-        ms_pressure=1e3 * statistics.mean(r["wall_pressure"] for r in rows),
-        ppe_share=sum(r["wall_pressure"] for r in rows) / wall,
+        ms_neighbour=1e3 * statistics.mean(r["elapsed_neighbour"] for r in rows),
+        ms_operators=1e3 * statistics.mean(r["elapsed_operators"] for r in rows),
+        ms_pressure=1e3 * statistics.mean(r["elapsed_pressure"] for r in rows),
+        ppe_share=sum(r["elapsed_pressure"] for r in rows) / wall,
         cg_iters_mean=statistics.mean(r["cg_iters"] for r in rows),
         density_cg_mean=statistics.mean(r["density_cg"] for r in rows),   # the projection's second solve
         particle_steps_per_s=sim.n * steps / wall,

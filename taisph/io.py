@@ -6,7 +6,7 @@ Layout (all SI):
                       snapshot_every (s, NaN: no snapshots)
     /steps/<column>   one row per step: step, t, dt, cg_iters, cg_residual, n_unknown, max_speed,
                       L_fallbacks, pair_fallbacks, rebuilds, wall_held (fluid particles the no-penetration
-                      constraint held off a wall), wall_neighbour, wall_operators, wall_pressure, wall_step
+                      constraint held off a wall), elapsed_neighbour, elapsed_operators, elapsed_pressure, elapsed_step
     /probes/t         s, sample times (one per step), shared by every series below
     /probes/<name>    Pa, one series per pressure probe and per sensor (Eqs. 21-22)
     /wet/<name>       wetness of each pressure probe, sum_j V_j W (1 in the water, ~0.5 on a face, 0 dry)
@@ -49,9 +49,38 @@ STEP_COLUMNS = {
     "cut_off": np.int64, "graph_sweeps": np.int32, "cg_restarts": np.int32, "cg_floor": np.float64,
     "p_max": np.float64, "out": np.int32, "out_total": np.int64,
     "ghosts": np.int64, "folded": np.int32,
-    "wall_neighbour": np.float64, "wall_operators": np.float64,
-    "wall_pressure": np.float64, "wall_step": np.float64,
+    "elapsed_neighbour": np.float64, "elapsed_operators": np.float64,
+    "elapsed_pressure": np.float64, "elapsed_step": np.float64,
 }
+# Old names of step columns (run files written before 2026-12-25 hold these): the wall-clock seconds of a
+# step's parts were "wall_*", which read like wall particles. Reading maps them to the new names, a resumed old
+# file goes on writing into its own datasets, and Run.steps answers to either name.
+STEP_COLUMN_ALIASES = {"wall_neighbour": "elapsed_neighbour", "wall_operators": "elapsed_operators",
+                       "wall_pressure": "elapsed_pressure", "wall_step": "elapsed_step"}
+
+
+class StepColumns(dict):
+    """Run.steps: the per-step columns by name, the old names of STEP_COLUMN_ALIASES answering too."""
+
+    def __missing__(self, key):
+        new = STEP_COLUMN_ALIASES.get(key)
+        if new is not None and new in self:
+            return self[new]
+        raise KeyError(key)
+
+    def __contains__(self, key):
+        return dict.__contains__(self, key) or dict.__contains__(self, STEP_COLUMN_ALIASES.get(key, key))
+
+    def get(self, key, default=None):
+        return self[key] if key in self else default
+
+
+def _step_dataset(steps, name: str):
+    """The dataset of a step column in a file's /steps group, under its name or its old one; None if neither."""
+    if name in steps:
+        return steps[name]
+    old = [o for o, n in STEP_COLUMN_ALIASES.items() if n == name]
+    return steps[old[0]] if old and old[0] in steps else None
 CHUNK = 1024
 
 
@@ -159,9 +188,9 @@ class RunWriter:
         if self._rows:
             k = len(self._rows)
             for name in STEP_COLUMNS:
-                if name not in self.f["steps"]:  # a file from an earlier version resumed: its columns only
+                ds = _step_dataset(self.f["steps"], name)
+                if ds is None:  # a file from an earlier version resumed: its columns only
                     continue
-                ds = self.f["steps"][name]
                 n0 = ds.shape[0]
                 ds.resize((n0 + k,))
                 ds[n0:] = [row[name] for row in self._rows]
@@ -272,7 +301,7 @@ def _read_run(path) -> Run:
         if problem:  # written before Scene refused such tanks: readable, but say what it ran
             warnings.warn(f"{path}: {problem} (this run was made with that gap; rerun it with a whole-dx tank)",
                           UserWarning, stacklevel=3)
-        steps = _series(f["steps"])
+        steps = StepColumns({STEP_COLUMN_ALIASES.get(k, k): a for k, a in _series(f["steps"]).items()})
         probes = _series(f["probes"])
         gauges = _series(f["gauges"]) if "gauges" in f else {}
         wet = _series(f["wet"]) if "wet" in f else {}

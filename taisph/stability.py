@@ -247,7 +247,7 @@ def dam_break_case(out, *, n: int = 40, T_end: float = 5.0, variant: str = "corr
     steps = int(len(st["dt"]))
     return dict(case="dam break", n=n, variant=variant, tag=tag, T_end=T_end, error=error,
                 T_reached=float(run.t[-1] * ts) if steps else 0.0, steps=steps, wall_s=wall,
-                ms_per_step=1e3 * float(np.median(st["wall_step"])) if steps else math.nan,
+                ms_per_step=1e3 * float(np.median(st["elapsed_step"])) if steps else math.nan,
                 max_speed_rel=float(speed.max() / math.sqrt(2 * g * a)) if steps else math.nan,
                 max_cfl=float(cfl.max()) if steps else math.nan,
                 wall_peak=float(run.probes["wall"].max()) if steps else math.nan,
@@ -313,7 +313,7 @@ def shifting_cost(*, n: int = 40, T: float = 1.0, steps: int = 40) -> dict:
         sim.ops.shift(sim.candidates, 0.0, stats["dt"], 0.0)
         ti.sync()
         shift_ms.append(1e3 * (_time.perf_counter() - c0))
-        step_ms.append(1e3 * stats["wall_step"])
+        step_ms.append(1e3 * stats["elapsed_step"])
     step, shift = float(np.median(step_ms)), float(np.median(shift_ms))
     return dict(n=n, T=T, particles=sim.n, step_ms=step, shift_ms=shift, share=shift / step)
 

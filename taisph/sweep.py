@@ -114,10 +114,10 @@ def run_one(case: str, res: float, variant: str, out_dir, threads: int | None = 
     from .io import read_run
 
     steps = read_run(path).steps
-    n_steps = int(len(steps["wall_step"]))
+    n_steps = int(len(steps["elapsed_step"]))
     wall = ppe = math.nan
     if n_steps > 1:  # the first step compiles the kernels: count it at the median step's cost
-        w, wp = steps["wall_step"][1:], steps["wall_pressure"][1:]
+        w, wp = steps["elapsed_step"][1:], steps["elapsed_pressure"][1:]
         wall, ppe = float(np.sum(w) + np.median(w)), float(np.sum(wp) + np.median(wp))
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return dict(case=case, resolution=res, variant=variant, status=status, t_reached=sim.t, t_end=scene.t_end,

@@ -4,7 +4,7 @@
 Scene: taisph.scenes.dam_break(dim=3, a, dx=a/n, t_end) -- column a x a x 2a (width a) against the back wall of
 a tank 4a long, 3a high, a wide; n x n x 2n fluid particles plus the wall particles. With --dim 2: the column
 a x 2a in a tank 4a long and 3a high, n x 2n fluid particles (beside PySPH's 2D dam break). The front is taisph's own
-SurgeFront gauge "front" (x from the back wall). Loop wall time: the sum of the per-step "wall_step" with the
+SurgeFront gauge "front" (x from the back wall). Loop wall time: the sum of the per-step "elapsed_step" with the
 first step (which carries ~10 s of kernel compilation) counted at the median step's cost.
 
 Usage (one thread):
@@ -79,7 +79,7 @@ def main():
     t = np.asarray(run.t, float)
     front = np.asarray(run.gauges["front"], float)
     st = {k: np.asarray(v) for k, v in run.steps.items()}
-    wall = st["wall_step"].astype(float)
+    wall = st["elapsed_step"].astype(float)
     steps = len(wall)
     med = float(np.median(wall))
     loop = loop_total(np, wall)

@@ -111,3 +111,32 @@ def test_cli_resume_needs_no_scene(tmp_path):
     assert out.returncode == 2 and "give no scene name" in out.stderr
     out = cli("run", "--resume", str(tmp_path / "missing.h5"), "--arch", "cpu")
     assert out.returncode == 2 and "not a readable HDF5 run file" in out.stderr
+
+
+def test_a_run_file_with_the_old_timing_column_names_reads_and_resumes(tmp_path):
+    """Run files written before 2026-12-25 name the step's wall-clock seconds wall_neighbour, wall_operators,
+    wall_pressure and wall_step (io.STEP_COLUMN_ALIASES). Such a file reads with the new names (and answers to
+    the old ones), and a resumed run goes on writing into its own old-named datasets, every column as long as
+    the step column."""
+    import h5py
+    from taisph.io import STEP_COLUMN_ALIASES
+
+    sc = small_tank(t_end=0.2)
+    path = tmp_path / "old.h5"
+    sim = Simulation(sc).run(out=path, snapshot_every=0.05, flush_every=3, max_steps=6)
+    with h5py.File(path, "a") as f:
+        for old, new in STEP_COLUMN_ALIASES.items():
+            f["steps"].move(new, old)
+    run = taisph.read_run(path)
+    assert set(STEP_COLUMN_ALIASES.values()) <= set(run.steps) and not set(STEP_COLUMN_ALIASES) & set(run.steps)
+    assert run.steps["wall_step"] is run.steps["elapsed_step"] and "wall_step" in run.steps
+    assert np.all(run.steps["elapsed_step"] > 0) and len(run.steps["elapsed_step"]) == sim.step_count
+    resumed = Simulation.resume(path)
+    resumed.run(out=path, resume=True)
+    run = taisph.read_run(path)
+    with h5py.File(path, "r") as f:
+        assert not set(STEP_COLUMN_ALIASES.values()) & set(f["steps"])   # written into the old datasets
+    assert run.attrs["status"] == "complete" and run.steps["t"][-1] >= 0.2
+    n = len(run.steps["step"])
+    assert n > 6 and all(len(run.steps[name]) == n for name in STEP_COLUMN_ALIASES.values())
+    assert np.all(run.steps["elapsed_step"] > 0)

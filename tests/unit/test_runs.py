@@ -24,7 +24,7 @@ def test_run_file_round_trip_holds_scene_backend_steps_and_probes(tmp_path, back
     assert run.attrs["arch"] == backend.arch and run.attrs["precision"] == backend.precision
     assert run.attrs["taisph_version"] == taisph.__version__
     n = sim.step_count
-    for col in ("t", "dt", "cg_iters", "cg_residual", "wall_neighbour", "wall_operators", "wall_pressure"):
+    for col in ("t", "dt", "cg_iters", "cg_residual", "elapsed_neighbour", "elapsed_operators", "elapsed_pressure"):
         assert run.steps[col].shape == (n,)
     assert 0.3 <= run.steps["t"][-1] < 0.3 + run.steps["dt"][-1] + 1e-12
     assert np.all(np.diff(run.steps["t"]) > 0)
