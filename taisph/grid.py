@@ -18,6 +18,11 @@ from .errors import PairCapacityError, ParticleEscapeError
 SCAN_BLOCK = 256
 
 
+def _absent(data) -> bool:
+    """For ti.static: no `data` was given to PairList.walk (Taichi's frontend cannot compile `is None`)."""
+    return data is None
+
+
 @ti.data_oriented
 class Scan:
     """Exclusive prefix sum of an i32 field: out[0] = 0, out[k + 1] = out[k] + src[k], out[n] = total."""
@@ -230,6 +235,18 @@ class PairList:
                                     position=tuple(round(float(c), 6) for c in self.pt.x[i].to_numpy()))
         self.n_pairs = total
 
+    @ti.func
+    def walk(self, i, task: ti.template(), ctx: ti.template(), data: ti.template() = None):
+        """task(i, j, k, ctx) for every pair (i, j) of the list in its order, k the pair's slot (where per-pair
+        coefficients live): the one pair loop of every operator, the assembly, the matvec, the probes and the
+        preconditioner. ctx is the caller's local ti.Struct, passed by reference; a field that the task reads
+        comes as `data` and is passed on, task(i, j, k, ctx, data)."""
+        for k in range(self.start[i], self.start[i + 1]):
+            if ti.static(_absent(data)):
+                task(i, self.j[k], k, ctx)
+            else:
+                task(i, self.j[k], k, ctx, data)
+
     def build_from_cells(self, grid: CellGrid, radius: float, step: int = 0, time: float = 0.0):
         """All pairs closer than `radius` (<= grid.cell_size), found by walking the 3^dim cells around each."""
         if radius > grid.cell_size * (1 + 1e-12):
@@ -269,6 +286,10 @@ class PairList:
                 self.count[i] = ctx.k
 
     @ti.func
+    def _take_pair(self, i, jj, s, ctx: ti.template()):
+        ctx.k = self._take(ctx.xi, jj, ctx.r2, ctx.write, ctx.base, ctx.k)
+
+    @ti.func
     def _take_near(self, i, jj, ctx: ti.template()):
         if jj != i:
             ctx.k = self._take(ctx.xi, jj, ctx.r2, ctx.write, ctx.base, ctx.k)
@@ -281,10 +302,10 @@ class PairList:
             base = 0
             if write:
                 base = self.start[i]
-            for s in range(other.start[i], other.start[i + 1]):
-                k = self._take(xi, other.j[s], r2, write, base, k)
+            ctx = ti.Struct(xi=xi, r2=r2, write=write, base=base, k=k)
+            other.walk(i, self._take_pair, ctx)
             if not write:
-                self.count[i] = k
+                self.count[i] = ctx.k
 
     def to_sets(self) -> list[set]:
         """The list as Python sets of original particle ids, keyed by original id (for tests)."""

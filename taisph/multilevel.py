@@ -86,19 +86,21 @@ class MultilevelPreconditioner:
             self.coord[i] = self.decode(self.grid.cell_of[i])
         for i in range(self.pt.rows[None]):
             if self.pt.unknown[i]:
-                c = self.coord[i]
-                v = ti.Vector([self.ppe.diag[i]] * self.levels)
-                for k in range(pairs.start[i], pairs.start[i + 1]):
-                    j = pairs.j[k]
-                    if self.pt.unknown[j]:
-                        if ti.static(self.mirror):
-                            j = self.pt.image[j]  # a mirror ghost couples i to its source's unknown
-                        cj = self.coord[j]
-                        for lvl in ti.static(range(self.levels)):
-                            if ((c >> lvl) == (cj >> lvl)).all():
-                                v[lvl] -= self.ppe.coef[k]
+                ctx = ti.Struct(c=self.coord[i], v=ti.Vector([self.ppe.diag[i]] * self.levels))
+                pairs.walk(i, self._coarse_pair, ctx)
                 for lvl in ti.static(range(self.levels)):
-                    ti.atomic_add(self.dg[self.index(c, lvl)], v[lvl])
+                    ti.atomic_add(self.dg[self.index(ctx.c, lvl)], ctx.v[lvl])
+
+    @ti.func
+    def _coarse_pair(self, i, j, k, ctx: ti.template()):
+        """-c_ij into the coarse diagonal of every level where i and j share a block."""
+        if self.pt.unknown[j]:
+            if ti.static(self.mirror):
+                j = self.pt.image[j]  # a mirror ghost couples i to its source's unknown
+            cj = self.coord[j]
+            for lvl in ti.static(range(self.levels)):
+                if ((ctx.c >> lvl) == (cj >> lvl)).all():
+                    ctx.v[lvl] -= self.ppe.coef[k]
 
     @ti.kernel
     def apply(self, r: ti.template(), z: ti.template()) -> ti.f64:

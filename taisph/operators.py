@@ -69,20 +69,20 @@ class Operators:
         alone into rho_fluid."""
         for i in range(self.pt.rows[None]):
             w0 = w_cubic(0.0, self.h_inv, self.a_d)
-            s = w0
-            sf = 0.0
+            ctx = ti.Struct(xi=self.pt.x[i], s=w0, sf=0.0)
             if self.pt.kind[i] == Kind.FLUID:
-                sf = w0
-            xi = self.pt.x[i]
-            for k in range(pairs.start[i], pairs.start[i + 1]):
-                j = pairs.j[k]
-                w = w_cubic((xi - self.pt.x[j]).norm(), self.h_inv, self.a_d)
-                s += w
-                if self.pt.kind[j] == Kind.FLUID:
-                    sf += w
-            self.pt.rho[i] = self.mass * s
-            self.pt.rho_fluid[i] = self.mass * sf
-            out[i] = self.mass * s
+                ctx.sf = w0
+            pairs.walk(i, self._density_pair, ctx)
+            self.pt.rho[i] = self.mass * ctx.s
+            self.pt.rho_fluid[i] = self.mass * ctx.sf
+            out[i] = self.mass * ctx.s
+
+    @ti.func
+    def _density_pair(self, i, j, k, ctx: ti.template()):
+        w = w_cubic((ctx.xi - self.pt.x[j]).norm(), self.h_inv, self.a_d)
+        ctx.s += w
+        if self.pt.kind[j] == Kind.FLUID:
+            ctx.sf += w
 
     def correction(self, pairs):
         """L_i of Eq. (17) for every row (at r*, where wall rows' L enters the PPE's pair coefficients)."""
@@ -107,13 +107,9 @@ class Operators:
             if ti.static(fluid_only):
                 if self.pt.kind[i] != Kind.FLUID:
                     continue
-            m = ti.Matrix.zero(float, self.dim, self.dim)
-            xi = self.pt.x[i]
-            for k in range(pairs.start[i], pairs.start[i + 1]):
-                j = pairs.j[k]
-                if self.pt.kind[j] == Kind.FLUID or self.pt.unknown[j]:
-                    x_ij = xi - self.pt.x[j]
-                    m += (self.mass / self.rho_of(j)) * self.grad_w(x_ij).outer_product(-x_ij)
+            ctx = ti.Struct(xi=self.pt.x[i], m=ti.Matrix.zero(float, self.dim, self.dim))
+            pairs.walk(i, self._correction_pair, ctx)
+            m = ctx.m
             det = m.determinant()
             ok = False
             inv = ti.Matrix.identity(float, self.dim)
@@ -127,6 +123,12 @@ class Operators:
                 self.pt.L[i] = ti.Matrix.identity(float, self.dim)
                 ti.atomic_add(self.fallbacks[None], 1)
 
+    @ti.func
+    def _correction_pair(self, i, j, k, ctx: ti.template()):
+        if self.pt.kind[j] == Kind.FLUID or self.pt.unknown[j]:
+            x_ij = ctx.xi - self.pt.x[j]
+            ctx.m += (self.mass / self.rho_of(j)) * self.grad_w(x_ij).outer_product(-x_ij)
+
     @ti.kernel
     def viscous_acceleration(self, pairs: ti.template()):
         """Laminar viscosity of Eq. (18): sum_j m_j 4 nu x_ij.gradW~ / ((rho_i + rho_j)(r^2 + eta^2)) u_ij,
@@ -134,19 +136,20 @@ class Operators:
         viscosity nu_art (Scene.nu_artificial) adds to nu between fluid particles only: it damps disorder in the
         water without growing a boundary layer of its own on the bed."""
         for i in range(self.pt.rows[None]):
-            a = ti.Vector.zero(float, self.dim)
+            ctx = ti.Struct(xi=self.pt.x[i], vi=self.pt.v[i], rhoi=self.pt.rho[i], a=ti.Vector.zero(float, self.dim))
             if self.pt.kind[i] == Kind.FLUID:
-                xi, vi, rhoi = self.pt.x[i], self.pt.v[i], self.pt.rho[i]
-                for k in range(pairs.start[i], pairs.start[i + 1]):
-                    j = pairs.j[k]
-                    x_ij = xi - self.pt.x[j]
-                    g = self.grad_w_tilde(i, x_ij)
-                    nu = self.nu
-                    if self.pt.kind[j] == Kind.FLUID:
-                        nu += self.nu_art
-                    a += self.mass * 4.0 * nu * x_ij.dot(g) / ((rhoi + self.rho_of(j))
-                                                               * (x_ij.dot(x_ij) + self.eta2)) * (vi - self.pt.v[j])
-            self.pt.acc[i] = a
+                pairs.walk(i, self._viscous_pair, ctx)
+            self.pt.acc[i] = ctx.a
+
+    @ti.func
+    def _viscous_pair(self, i, j, k, ctx: ti.template()):
+        x_ij = ctx.xi - self.pt.x[j]
+        g = self.grad_w_tilde(i, x_ij)
+        nu = self.nu
+        if self.pt.kind[j] == Kind.FLUID:
+            nu += self.nu_art
+        ctx.a += self.mass * 4.0 * nu * x_ij.dot(g) / ((ctx.rhoi + self.rho_of(j))
+                                                       * (x_ij.dot(x_ij) + self.eta2)) * (ctx.vi - self.pt.v[j])
 
     @ti.kernel
     def pressure_acceleration(self, pairs: ti.template()):
@@ -163,31 +166,32 @@ class Operators:
         surface at p = 0, and with surface_pressure="half_spacing" the wall across an air gap (a dry plate above
         the water) would otherwise pull the surface towards it by its own rho0 g dx/2."""
         for i in range(self.pt.rows[None]):
-            a = ti.Vector.zero(float, self.dim)
+            ctx = ti.Struct(xi=self.pt.x[i], pi=self.pt.p[i], rhoi=self.pt.rho[i], surface=self.pt.unknown[i] == 0,
+                            a=ti.Vector.zero(float, self.dim))
             if self.pt.kind[i] == Kind.FLUID:
-                xi, pi, rhoi = self.pt.x[i], self.pt.p[i], self.pt.rho[i]
-                surface = self.pt.unknown[i] == 0
-                for k in range(pairs.start[i], pairs.start[i + 1]):
-                    j = pairs.j[k]
-                    if surface and self.pt.kind[j] != Kind.FLUID and self.pt.unknown[j] == 0:
-                        continue   # a dry wall across the air: no pressure passes (see the docstring)
-                    g = self.grad_w_tilde(i, xi - self.pt.x[j])
-                    if ti.static(self.constant_density):
-                        # -(1/rho0) sum_j V_j (p_j - p_i) L_i grad W_ij, V_j = m / rho_j as in L_i (exact for a
-                        # linear p): the summation density at r* holds the predictor's excursion into a wall,
-                        # and rho0 g / rho* there would leave part of gravity unsupported (docs/stability.md,
-                        # impact pressure against dt)
-                        a -= self.mass / (self.rho_of(j) * self.rho0) * (self.pt.p[j] - pi) * g
-                    elif ti.static(self.difference):
-                        a -= self.mass / (self.rho_of(j) * rhoi) * (self.pt.p[j] - pi) * g
-                    elif ti.static(self.hybrid):
-                        if self.pt.unknown[i]:
-                            a -= self.mass / (self.rho_of(j) * rhoi) * (self.pt.p[j] - pi) * g
-                        else:  # free surface, p_i = 0: Eq. (18) without the truncated rho_i
-                            a -= self.mass * (self.pt.p[j] - pi) / self.rho_of(j) ** 2 * g
-                    else:
-                        a -= self.mass * (pi / rhoi ** 2 + self.pt.p[j] / self.rho_of(j) ** 2) * g
-            self.pt.acc[i] = a
+                pairs.walk(i, self._pressure_pair, ctx)
+            self.pt.acc[i] = ctx.a
+
+    @ti.func
+    def _pressure_pair(self, i, j, k, ctx: ti.template()):
+        # a dry wall across the air passes no pressure to a surface particle (see pressure_acceleration)
+        if not (ctx.surface and self.pt.kind[j] != Kind.FLUID and self.pt.unknown[j] == 0):
+            g = self.grad_w_tilde(i, ctx.xi - self.pt.x[j])
+            pi, rhoi = ctx.pi, ctx.rhoi
+            if ti.static(self.constant_density):
+                # -(1/rho0) sum_j V_j (p_j - p_i) L_i grad W_ij, V_j = m / rho_j as in L_i (exact for a linear
+                # p): the summation density at r* holds the predictor's excursion into a wall, and rho0 g / rho*
+                # there would leave part of gravity unsupported (docs/stability.md, impact pressure against dt)
+                ctx.a -= self.mass / (self.rho_of(j) * self.rho0) * (self.pt.p[j] - pi) * g
+            elif ti.static(self.difference):
+                ctx.a -= self.mass / (self.rho_of(j) * rhoi) * (self.pt.p[j] - pi) * g
+            elif ti.static(self.hybrid):
+                if self.pt.unknown[i]:
+                    ctx.a -= self.mass / (self.rho_of(j) * rhoi) * (self.pt.p[j] - pi) * g
+                else:  # free surface, p_i = 0: Eq. (18) without the truncated rho_i
+                    ctx.a -= self.mass * (self.pt.p[j] - pi) / self.rho_of(j) ** 2 * g
+            else:
+                ctx.a -= self.mass * (pi / rhoi ** 2 + self.pt.p[j] / self.rho_of(j) ** 2) * g
 
     @ti.kernel
     def wall_contact(self, pairs: ti.template(), dt: float, margin: float, plate_margin: float,
@@ -214,35 +218,39 @@ class Operators:
                 du = ti.Vector.zero(float, self.dim)
                 xi = self.pt.x[i]
                 for _ in range(self.dim):
-                    best = 0.0
-                    best_n = ti.Vector.zero(float, self.dim)
-                    for k in range(pairs.start[i], pairs.start[i + 1]):
-                        j = pairs.j[k]
-                        kj = self.pt.kind[j]
-                        f = ti.Vector.zero(float, self.dim)
-                        if kj != Kind.FLUID:  # a fluid neighbour has no face: skip its read and norm
-                            f = self.pt.face[j]
-                        depth = f.norm()
-                        if depth > 0.0:
-                            n = f / depth
-                            m = margin
-                            if kj == Kind.PLATE:
-                                m = plate_top_margin
-                                if n[self.dim - 1] < -0.25:
-                                    m = plate_margin
-                            ahead = (xi - self.pt.x[j]).dot(n)
-                            if m > 0.0 and ahead > 0.0:  # not behind the particle: below a thin plate's top layer
-                                gap = ahead - depth
-                                excess = -(u + du - self.pt.v[j]).dot(n) - ti.max(gap - m, 0.0) / dt
-                                if excess > best:
-                                    best = excess
-                                    best_n = n
-                    if best > 0.0:
-                        du += best * best_n
+                    ctx = ti.Struct(xi=xi, u=u + du, dt=dt, margin=margin, plate_margin=plate_margin,
+                                    plate_top_margin=plate_top_margin, best=0.0,
+                                    best_n=ti.Vector.zero(float, self.dim))
+                    pairs.walk(i, self._contact_pair, ctx)
+                    if ctx.best > 0.0:
+                        du += ctx.best * ctx.best_n
                 if du.norm() > 0.0:
                     self.pt.acc[i] += du / dt
                     held += 1
         return held
+
+    @ti.func
+    def _contact_pair(self, i, j, k, ctx: ti.template()):
+        """Wall neighbour j's face: the largest excess approach speed of one pass of wall_contact."""
+        kj = self.pt.kind[j]
+        f = ti.Vector.zero(float, self.dim)
+        if kj != Kind.FLUID:  # a fluid neighbour has no face: skip its read and norm
+            f = self.pt.face[j]
+        depth = f.norm()
+        if depth > 0.0:
+            n = f / depth
+            m = ctx.margin
+            if kj == Kind.PLATE:
+                m = ctx.plate_top_margin
+                if n[self.dim - 1] < -0.25:
+                    m = ctx.plate_margin
+            ahead = (ctx.xi - self.pt.x[j]).dot(n)
+            if m > 0.0 and ahead > 0.0:  # not behind the particle: below a thin plate's top layer
+                gap = ahead - depth
+                excess = -(ctx.u - self.pt.v[j]).dot(n) - ti.max(gap - m, 0.0) / ctx.dt
+                if excess > ctx.best:
+                    ctx.best = excess
+                    ctx.best_n = n
 
     @ti.kernel
     def particle_contact(self, pairs: ti.template(), dt: float, margin: float, du: ti.template()) -> ti.i32:
@@ -257,19 +265,9 @@ class Operators:
         for i in range(self.pt.rows[None]):
             d = ti.Vector.zero(float, self.dim)
             if self.pt.kind[i] == Kind.FLUID:
-                ui = self.pt.v[i] + dt * self.pt.acc[i]
-                xi = self.pt.x[i]
-                for k in range(pairs.start[i], pairs.start[i + 1]):
-                    j = pairs.j[k]
-                    if self.pt.kind[j] == Kind.FLUID and j != i:
-                        x_ij = xi - self.pt.x[j]
-                        r = x_ij.norm()
-                        if r > EPS_R:
-                            n = x_ij / r
-                            uj = self.pt.v[j] + dt * self.pt.acc[j]
-                            excess = -(ui - uj).dot(n) - ti.max(r - margin, 0.0) / dt
-                            if excess > 0.0:
-                                d += 0.5 * excess * n
+                ctx = ti.Struct(xi=self.pt.x[i], ui=self.pt.v[i] + dt * self.pt.acc[i], dt=dt, margin=margin, d=d)
+                pairs.walk(i, self._particle_pair, ctx)
+                d = ctx.d
                 if d.norm() > 0.0:
                     held += 1
             du[i] = d
@@ -277,16 +275,29 @@ class Operators:
             self.pt.acc[i] += du[i] / dt
         return held
 
+    @ti.func
+    def _particle_pair(self, i, j, k, ctx: ti.template()):
+        if self.pt.kind[j] == Kind.FLUID and j != i:
+            x_ij = ctx.xi - self.pt.x[j]
+            r = x_ij.norm()
+            if r > EPS_R:
+                n = x_ij / r
+                uj = self.pt.v[j] + ctx.dt * self.pt.acc[j]
+                excess = -(ctx.ui - uj).dot(n) - ti.max(r - ctx.margin, 0.0) / ctx.dt
+                if excess > 0.0:
+                    ctx.d += 0.5 * excess * n
+
     @ti.kernel
     def scalar_gradient(self, pairs: ti.template(), f: ti.template(), out: ti.template()):
         """grad f_i = sum_j V_j (f_j - f_i) gradW~_ij: exact for a linear f with the corrected variant."""
         for i in range(self.pt.rows[None]):
-            g = ti.Vector.zero(float, self.dim)
-            xi = self.pt.x[i]
-            for k in range(pairs.start[i], pairs.start[i + 1]):
-                j = pairs.j[k]
-                g += (self.mass / self.rho_of(j)) * (f[j] - f[i]) * self.grad_w_tilde(i, xi - self.pt.x[j])
-            out[i] = g
+            ctx = ti.Struct(xi=self.pt.x[i], g=ti.Vector.zero(float, self.dim))
+            pairs.walk(i, self._gradient_pair, ctx, f)
+            out[i] = ctx.g
+
+    @ti.func
+    def _gradient_pair(self, i, j, k, ctx: ti.template(), f: ti.template()):
+        ctx.g += (self.mass / self.rho_of(j)) * (f[j] - f[i]) * self.grad_w_tilde(i, ctx.xi - self.pt.x[j])
 
     @ti.kernel
     def shift(self, pairs: ti.template(), coef: float, dt: float, floor: float) -> float:
@@ -300,14 +311,10 @@ class Operators:
         for i in range(self.pt.rows[None]):
             self.pt.acc[i] = ti.Vector.zero(float, self.dim)
             if self.pt.kind[i] == Kind.FLUID:
-                xi = self.pt.x[i]
-                gc = ti.Vector.zero(float, self.dim)
-                near_surface = self.pt.unknown[i] == 0
-                for k in range(pairs.start[i], pairs.start[i + 1]):
-                    j = pairs.j[k]
-                    gc += (self.mass / self.rho0) * self.grad_w(xi - self.pt.x[j])
-                    if self.pt.kind[j] == Kind.FLUID and self.pt.unknown[j] == 0:
-                        near_surface = True
+                ctx = ti.Struct(xi=self.pt.x[i], gc=ti.Vector.zero(float, self.dim),
+                                near_surface=self.pt.unknown[i] == 0)
+                pairs.walk(i, self._shift_pair, ctx)
+                gc, near_surface = ctx.gc, ctx.near_surface
                 dr = -coef * self.h * ti.max(self.pt.v[i].norm(), floor) * dt * gc
                 if near_surface:
                     nrm = gc.norm()
@@ -319,3 +326,9 @@ class Operators:
         for i in range(self.pt.rows[None]):
             self.pt.x[i] += self.pt.acc[i]
         return dmax
+
+    @ti.func
+    def _shift_pair(self, i, j, k, ctx: ti.template()):
+        ctx.gc += (self.mass / self.rho0) * self.grad_w(ctx.xi - self.pt.x[j])
+        if self.pt.kind[j] == Kind.FLUID and self.pt.unknown[j] == 0:
+            ctx.near_surface = True

@@ -248,37 +248,49 @@ class PressureSolver:
                 # particle's own density only, so it is known here)
                 self.z[i] = 0.0
                 if self.pt.kind[i] == Kind.FLUID and u == 1:
-                    for k in range(pairs.start[i], pairs.start[i + 1]):
-                        j = pairs.j[k]
-                        if self.pt.kind[j] == Kind.PLATE:
-                            d = self.pt.x[i] - self.pt.x[j]
-                            if d.dot(d) < self.contact_r2:
-                                self.z[i] = 1.0
+                    ctx = ti.Struct(near=0)
+                    pairs.walk(i, self._plate_near, ctx)
+                    if ctx.near:
+                        self.z[i] = 1.0
         if ti.static(self.contact):
             for i in range(self.pt.rows[None]):  # reads the fluid's scratch, writes only plate particles
                 if self.pt.kind[i] == Kind.PLATE and self.pt.unknown[i] == 1:
-                    touched = 0
-                    for k in range(pairs.start[i], pairs.start[i + 1]):
-                        j = pairs.j[k]
-                        if ti.static(self.mirror):
-                            j = self.pt.image[j]
-                        if self.z[j] > 0.5:
-                            touched = 1
-                    if touched == 0:
+                    ctx = ti.Struct(touched=0)
+                    pairs.walk(i, self._touched_by, ctx)
+                    if ctx.touched == 0:
                         self.pt.unknown[i] = 0
                         self.pt.p[i] = 0.0
                         n_unknown -= 1
         return n_unknown
 
     @ti.func
+    def _plate_near(self, i, j, k, ctx: ti.template()):
+        """ctx.near = 1 if plate particle j is within contact of fluid particle i."""
+        if self.pt.kind[j] == Kind.PLATE:
+            d = self.pt.x[i] - self.pt.x[j]
+            if d.dot(d) < self.contact_r2:
+                ctx.near = 1
+
+    @ti.func
+    def _touched_by(self, i, j, k, ctx: ti.template()):
+        """ctx.touched = 1 if neighbour j (a ghost: its source) is a fluid unknown in contact with a plate."""
+        if ti.static(self.mirror):
+            j = self.pt.image[j]
+        if self.z[j] > 0.5:
+            ctx.touched = 1
+
+    @ti.func
     def position_divergence(self, pairs: ti.template(), i):
         """div r_i = sum_j V_j (x_j - x_i).grad_i W_ij = -sum_j V_j r_ij dW/dr, V_j = m / rho0."""
-        div = 0.0
-        for k in range(pairs.start[i], pairs.start[i + 1]):
-            r = (self.pt.x[i] - self.pt.x[pairs.j[k]]).norm()
-            if r > EPS_R:
-                div -= self.volume * r * dwdr_cubic(r, self.h_inv, self.a_d)
-        return div
+        ctx = ti.Struct(div=0.0)
+        pairs.walk(i, self._divergence_pair, ctx)
+        return ctx.div
+
+    @ti.func
+    def _divergence_pair(self, i, j, k, ctx: ti.template()):
+        r = (self.pt.x[i] - self.pt.x[j]).norm()
+        if r > EPS_R:
+            ctx.div -= self.volume * r * dwdr_cubic(r, self.h_inv, self.a_d)
 
     @ti.func
     def open_beside(self, pairs: ti.template(), i) -> ti.i32:
@@ -302,20 +314,25 @@ class PressureSolver:
             n = -gsum / nn
         else:
             filled = 1  # no normal: only the fixed directions count
-        for k in range(pairs.start[i], pairs.start[i + 1]):
-            x_ji = self.pt.x[pairs.j[k]] - xi
-            d = x_ji - self.reach * n
-            if d.dot(d) < self.void2:
-                filled |= 1
-            for q in ti.static(range(len(SURFACE_DIRECTIONS[self.dim]))):
-                e = ti.Vector(SURFACE_DIRECTIONS[self.dim][q])
-                d = x_ji - self.reach * e
-                if d.dot(d) < self.void2:
-                    filled |= 1 << (q + 1)
+        ctx = ti.Struct(xi=xi, n=n, filled=filled)
+        pairs.walk(i, self._fill_points, ctx)
         empty = 0
-        if filled != ti.static(self.full_mask):
+        if ctx.filled != ti.static(self.full_mask):
             empty = 1
         return empty
+
+    @ti.func
+    def _fill_points(self, i, j, k, ctx: ti.template()):
+        """The points of open_beside that neighbour j fills, as bits of ctx.filled."""
+        x_ji = self.pt.x[j] - ctx.xi
+        d = x_ji - self.reach * ctx.n
+        if d.dot(d) < self.void2:
+            ctx.filled |= 1
+        for q in ti.static(range(len(SURFACE_DIRECTIONS[self.dim]))):
+            e = ti.Vector(SURFACE_DIRECTIONS[self.dim][q])
+            d = x_ji - self.reach * e
+            if d.dot(d) < self.void2:
+                ctx.filled |= 1 << (q + 1)
 
     @ti.func
     def volume_gradient(self, x_ij):
@@ -329,11 +346,13 @@ class PressureSolver:
     @ti.func
     def kernel_gradient_sum(self, pairs: ti.template(), i):
         """sum_j V_j grad_i W_ij over all of i's pairs: minus the outward normal, not normalised."""
-        xi = self.pt.x[i]
-        gsum = ti.Vector.zero(float, self.dim)
-        for k in range(pairs.start[i], pairs.start[i + 1]):
-            gsum += self.volume_gradient(xi - self.pt.x[pairs.j[k]])
-        return gsum
+        ctx = ti.Struct(xi=self.pt.x[i], gsum=ti.Vector.zero(float, self.dim))
+        pairs.walk(i, self._gradient_pair, ctx)
+        return ctx.gsum
+
+    @ti.func
+    def _gradient_pair(self, i, j, k, ctx: ti.template()):
+        ctx.gsum += self.volume_gradient(ctx.xi - self.pt.x[j])
 
     @ti.kernel
     def surface_values(self, pairs: ti.template()):
@@ -350,28 +369,30 @@ class PressureSolver:
         (an isolated particle) p_s = 0. Other Dirichlet particles (dry walls) keep p = 0."""
         for i in range(self.pt.rows[None]):
             if self.pt.kind[i] == Kind.FLUID and self.pt.unknown[i] == 0:
-                xi = self.pt.x[i]
-                gsum = ti.Vector.zero(float, self.dim)   # over the fluid neighbours only
-                wall_n = ti.Vector.zero(float, self.dim)
-                nearest = 1e30
-                for k in range(pairs.start[i], pairs.start[i + 1]):
-                    j = pairs.j[k]
-                    x_ij = xi - self.pt.x[j]
-                    r2 = x_ij.dot(x_ij)
-                    if self.pt.kind[j] == Kind.FLUID:
-                        gsum += self.volume_gradient(x_ij)
-                    elif r2 < nearest and r2 < self.contact_r2:
-                        f = self.pt.face[j]
-                        depth = f.norm()
-                        if depth > 0.0:
-                            nearest = r2
-                            wall_n = f / depth
+                # gsum over the fluid neighbours only; wall_n the face normal of the nearest wall in contact
+                ctx = ti.Struct(xi=self.pt.x[i], gsum=ti.Vector.zero(float, self.dim),
+                                wall_n=ti.Vector.zero(float, self.dim), nearest=1e30)
+                pairs.walk(i, self._surface_pair, ctx)
+                gsum, wall_n = ctx.gsum, ctx.wall_n
                 gsum -= gsum.dot(wall_n) * wall_n
                 nn = gsum.norm()
                 ps = 0.0
                 if nn * self.h > 1e-9:
                     ps = ti.max(0.0, self.rho_g.dot(gsum) / nn) * self.half_dx   # -rho0 g.n, n = -gsum/|gsum|
                 self.pt.p[i] = ps
+
+    @ti.func
+    def _surface_pair(self, i, j, k, ctx: ti.template()):
+        x_ij = ctx.xi - self.pt.x[j]
+        r2 = x_ij.dot(x_ij)
+        if self.pt.kind[j] == Kind.FLUID:
+            ctx.gsum += self.volume_gradient(x_ij)
+        elif r2 < ctx.nearest and r2 < self.contact_r2:
+            f = self.pt.face[j]
+            depth = f.norm()
+            if depth > 0.0:
+                ctx.nearest = r2
+                ctx.wall_n = f / depth
 
     @ti.kernel
     def _divergence_of(self, pairs: ti.template(), out: ti.template()):
@@ -427,43 +448,11 @@ class PressureSolver:
         """
         self.fallbacks[None] = 0
         for i in range(self.pt.rows[None]):
-            xi = self.pt.x[i]
             wall_i = self.pt.kind[i] != Kind.FLUID
-            dsum = 0.0
-            div = 0.0
-            ext = 0.0
-            ext_acc = 0.0
-            known = 0.0
-            for k in range(pairs.start[i], pairs.start[i + 1]):
-                j = pairs.j[k]
-                wall_j = self.pt.kind[j] != Kind.FLUID
-                if ti.static(self.extrapolated):
-                    if wall_i and wall_j:   # an extrapolated wall row couples to fluid only: c = 0
-                        self.coef[k] = 0.0
-                        continue
-                x_ij = xi - self.pt.x[j]
-                c, fb, g_w = self.pair_coefficient(i, j, x_ij)
-                self.coef[k] = c
-                dsum += c
-                if ti.static(self.contact):
-                    # a plate takes the hydrostatic step only through water: beyond a free-surface neighbour
-                    # (p = 0 at its centre, air above) there is no water column to the plate
-                    if self.pt.kind[i] != Kind.PLATE or self.pt.unknown[j] == 1:
-                        ext += c * self.rho_g.dot(x_ij)
-                else:
-                    ext += c * self.rho_g.dot(x_ij)
-                ext_acc += c * self.wall_acc[None].dot(x_ij)
-                if ti.static(self.half_spacing):
-                    if self.pt.unknown[j] == 0:
-                        known += c * self.pt.p[j]   # a Dirichlet neighbour's value moves to the right-hand side
-                if fb:
-                    ti.atomic_add(self.fallbacks[None], 1)
-                if ti.static(self.mixed or self.split):
-                    vj = self.pt.v[j]
-                    if ti.static(self.mixed):
-                        if wall_j:
-                            vj += dt * self.gravity
-                    div += self.divergence_term(i, j, g_w, vj - self.pt.v[i])
+            ctx = ti.Struct(xi=self.pt.x[i], wall_i=wall_i, dt=dt, dsum=0.0, div=0.0, ext=0.0, ext_acc=0.0,
+                            known=0.0)
+            pairs.walk(i, self._assemble_pair, ctx)
+            dsum, div, ext, ext_acc, known = ctx.dsum, ctx.div, ctx.ext, ctx.ext_acc, ctx.known
             self.diag[i] = dsum
             rhs = 0.0
             if self.pt.unknown[i]:
@@ -496,6 +485,40 @@ class PressureSolver:
                         rhs += ext
                 rhs += known
             self.b[i] = rhs
+
+    @ti.func
+    def _assemble_pair(self, i, j, k, ctx: ti.template()):
+        """Pair (i, j)'s coefficient c_ij into coef[k] and its parts of row i's sums (assemble)."""
+        wall_j = self.pt.kind[j] != Kind.FLUID
+        skip = False
+        if ti.static(self.extrapolated):
+            if ctx.wall_i and wall_j:   # an extrapolated wall row couples to fluid only: c = 0
+                self.coef[k] = 0.0
+                skip = True
+        if not skip:
+            x_ij = ctx.xi - self.pt.x[j]
+            c, fb, g_w = self.pair_coefficient(i, j, x_ij)
+            self.coef[k] = c
+            ctx.dsum += c
+            if ti.static(self.contact):
+                # a plate takes the hydrostatic step only through water: beyond a free-surface neighbour
+                # (p = 0 at its centre, air above) there is no water column to the plate
+                if self.pt.kind[i] != Kind.PLATE or self.pt.unknown[j] == 1:
+                    ctx.ext += c * self.rho_g.dot(x_ij)
+            else:
+                ctx.ext += c * self.rho_g.dot(x_ij)
+            ctx.ext_acc += c * self.wall_acc[None].dot(x_ij)
+            if ti.static(self.half_spacing):
+                if self.pt.unknown[j] == 0:
+                    ctx.known += c * self.pt.p[j]   # a Dirichlet neighbour's value moves to the right-hand side
+            if fb:
+                ti.atomic_add(self.fallbacks[None], 1)
+            if ti.static(self.mixed or self.split):
+                vj = self.pt.v[j]
+                if ti.static(self.mixed):
+                    if wall_j:
+                        vj += ctx.dt * self.gravity
+                ctx.div += self.divergence_term(i, j, g_w, vj - self.pt.v[i])
 
     @ti.kernel
     def density_rhs(self, gain: float):
@@ -553,15 +576,17 @@ class PressureSolver:
     def apply_row(self, pairs: ti.template(), x: ti.template(), i):
         out = 0.0
         if self.pt.unknown[i]:
-            s = self.diag[i] * x[i]
-            for k in range(pairs.start[i], pairs.start[i + 1]):
-                j = pairs.j[k]
-                if self.pt.unknown[j]:
-                    if ti.static(self.mirror):
-                        j = self.pt.image[j]  # a mirror ghost's pressure is its source's unknown
-                    s -= self.coef[k] * x[j]
-            out = s
+            ctx = ti.Struct(s=self.diag[i] * x[i])
+            pairs.walk(i, self._apply_pair, ctx, x)
+            out = ctx.s
         return out
+
+    @ti.func
+    def _apply_pair(self, i, j, k, ctx: ti.template(), x: ti.template()):
+        if self.pt.unknown[j]:
+            if ti.static(self.mirror):
+                j = self.pt.image[j]  # a mirror ghost's pressure is its source's unknown
+            ctx.s -= self.coef[k] * x[j]
 
     @ti.kernel
     def apply(self, pairs: ti.template(), x: ti.template(), out: ti.template()):
@@ -728,15 +753,9 @@ class PressureSolver:
             ri = ti.f64(0.0)
             if self.pt.unknown[i]:
                 s = ti.f64(self.diag[i]) * ti.f64(self.pt.p[i])
-                a = ti.abs(s) + ti.abs(ti.f64(self.b[i]))
-                for k in range(pairs.start[i], pairs.start[i + 1]):
-                    j = pairs.j[k]
-                    if self.pt.unknown[j]:
-                        if ti.static(self.mirror):
-                            j = self.pt.image[j]
-                        t = ti.f64(self.coef[k]) * ti.f64(self.pt.p[j])
-                        s -= t
-                        a += ti.abs(t)
+                ctx = ti.Struct(s=s, a=ti.abs(s) + ti.abs(ti.f64(self.b[i])))
+                pairs.walk(i, self._residual_pair, ctx)
+                s, a = ctx.s, ctx.a
                 ri = ti.f64(self.b[i]) - s
                 rr += ri * ri
                 aa += a * a
@@ -795,6 +814,16 @@ class PressureSolver:
             self.count[None] = int(self.count[None]) - anchored
         return Isolation(unknowns=left, bodies=bodies, particle=first, anchored=anchored, sweeps=sweeps)
 
+    @ti.func
+    def _residual_pair(self, i, j, k, ctx: ti.template()):
+        """Pair (i, j)'s term of (A p)_i in f64, and its magnitude (_true_residual)."""
+        if self.pt.unknown[j]:
+            if ti.static(self.mirror):
+                j = self.pt.image[j]
+            t = ti.f64(self.coef[k]) * ti.f64(self.pt.p[j])
+            ctx.s -= t
+            ctx.a += ti.abs(t)
+
     @ti.kernel
     def _ground_seed(self, pairs: ti.template()) -> ti.i32:
         """grounded = 1 for a Dirichlet particle and for an unknown coupled (c_ij > 0) to one; returns how many
@@ -803,10 +832,9 @@ class PressureSolver:
         for i in range(self.pt.rows[None]):
             g = 1
             if self.pt.unknown[i]:
-                g = 0
-                for k in range(pairs.start[i], pairs.start[i + 1]):
-                    if self.coef[k] > 0.0 and self.pt.unknown[pairs.j[k]] == 0:
-                        g = 1
+                ctx = ti.Struct(g=0)
+                pairs.walk(i, self._dirichlet_coupled, ctx)
+                g = ctx.g
             self.grounded[i] = g
             left += 1 - g
         return left
@@ -821,16 +849,25 @@ class PressureSolver:
         for t in range(n):
             i = n - 1 - t
             if self.grounded[i] == 0:
-                for k in range(pairs.start[i], pairs.start[i + 1]):
-                    j = pairs.j[k]
-                    if self.coef[k] > 0.0 and self.pt.unknown[j]:
-                        if ti.static(self.mirror):
-                            j = self.pt.image[j]  # a ghost's unknown is its source's
-                        if self.grounded[j]:
-                            self.grounded[i] = 1
+                ctx = ti.Struct(unused=0)
+                pairs.walk(i, self._ground_from, ctx)
                 if self.grounded[i]:
                     grounded += 1
         self.spread_count[None] += grounded
+
+    @ti.func
+    def _dirichlet_coupled(self, i, j, k, ctx: ti.template()):
+        if self.coef[k] > 0.0 and self.pt.unknown[j] == 0:
+            ctx.g = 1
+
+    @ti.func
+    def _ground_from(self, i, j, k, ctx: ti.template()):
+        """i is grounded if its coupled unknown j is (in place: a later pair sees i's flag at once)."""
+        if self.coef[k] > 0.0 and self.pt.unknown[j]:
+            if ti.static(self.mirror):
+                j = self.pt.image[j]  # a ghost's unknown is its source's
+            if self.grounded[j]:
+                self.grounded[i] = 1
 
     @ti.kernel
     def _label_init(self):
@@ -847,15 +884,9 @@ class PressureSolver:
         changed = 0
         for i in range(self.pt.rows[None]):
             if self.label[i] >= 0:
-                m = self.label[i]
-                for k in range(pairs.start[i], pairs.start[i + 1]):
-                    j = pairs.j[k]
-                    if self.coef[k] > 0.0 and self.pt.unknown[j]:
-                        if ti.static(self.mirror):
-                            j = self.pt.image[j]
-                        lj = self.label[j]
-                        if lj >= 0 and lj < m:
-                            m = lj
+                ctx = ti.Struct(m=self.label[i])
+                pairs.walk(i, self._least_label, ctx)
+                m = ctx.m
                 lm = self.label[m]  # m is a member of the same component: jump to its label
                 if lm >= 0 and lm < m:
                     m = lm
@@ -863,6 +894,15 @@ class PressureSolver:
                     self.label[i] = m
                     changed += 1
         return changed
+
+    @ti.func
+    def _least_label(self, i, j, k, ctx: ti.template()):
+        if self.coef[k] > 0.0 and self.pt.unknown[j]:
+            if ti.static(self.mirror):
+                j = self.pt.image[j]
+            lj = self.label[j]
+            if lj >= 0 and lj < ctx.m:
+                ctx.m = lj
 
     @ti.kernel
     def _roots(self) -> ti.i32:

@@ -239,22 +239,27 @@ class ForceSampler:
             # with none in contact, wall_wet="contact") and carries no load: its pairs reach water only across
             # air (the top row, held at rho0 g dx/2 by pressure.surface_values, and rows below it within 2h)
             if ti.static(not self.dry_walls_unloaded) or self.pt.unknown[i] == 1:
-                for s in range(pairs.start[i], pairs.start[i + 1]):
-                    j = pairs.j[s]
-                    if self.pt.kind[j] == Kind.FLUID:
-                        xj = self.pt.x[j]
-                        ok = True
-                        if self.side_sign[r] != 0:
-                            a = self.side_axis[r]
-                            ok = (xj[a] - self.side_level[r]) * self.side_sign[r] > 0
-                        if ok:
-                            gw = grad_w_cubic(xi - xj, self.h_inv, self.a_d)
-                            rho_j = self.rho0 if ti.static(self.reference_volume) else self.pt.rho[j]
-                            acc += self.mass / rho_j * (self.pt.p[i] + self.pt.p[j]) * gw
+                ctx = ti.Struct(xi=xi, r=r, acc=acc)
+                pairs.walk(i, self._force_pair, ctx)
+                acc = ctx.acc
             self.F[r] += -(self.mass / self.rho0) * self.member_volume[m] * acc
         for r in range(self.R):
             for d in ti.static(range(self.dim)):
                 out[r, d] = self.F[r][d]
+
+    @ti.func
+    def _force_pair(self, i, j, k, ctx: ti.template()):
+        """Fluid neighbour j's part of wall particle i's pressure force, on the fluid side of region ctx.r."""
+        if self.pt.kind[j] == Kind.FLUID:
+            xj = self.pt.x[j]
+            ok = True
+            if self.side_sign[ctx.r] != 0:
+                a = self.side_axis[ctx.r]
+                ok = (xj[a] - self.side_level[ctx.r]) * self.side_sign[ctx.r] > 0
+            if ok:
+                gw = grad_w_cubic(ctx.xi - xj, self.h_inv, self.a_d)
+                rho_j = self.rho0 if ti.static(self.reference_volume) else self.pt.rho[j]
+                ctx.acc += self.mass / rho_j * (self.pt.p[i] + self.pt.p[j]) * gw
 
 
 @ti.data_oriented
