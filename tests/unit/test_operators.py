@@ -6,6 +6,7 @@ import taichi as ti
 
 from taisph.kinds import Kind
 from taisph.operators import Operators
+from taisph.stabilisers import Stabilisers
 from taisph.scene import Numerics
 
 from util import lattice, particle_set
@@ -16,6 +17,11 @@ def operators(pt, h, mass, variant="corrected", nu=0.0, nu_artificial=0.0):
     num = Numerics(variant=variant, source="density")
     return Operators(pt, h=h, mass=mass, nu=nu, nu_artificial=nu_artificial, kernel=num.kernel,
                      pressure=num.pressure)
+
+
+def stabilisers(pt, h, mass):
+    """The contact rules and shifting (taisph.stabilisers) on the same particles."""
+    return Stabilisers(operators(pt, h, mass))
 
 
 def gradient_of_linear_field(x, variant, dx=0.1):
@@ -124,7 +130,7 @@ def test_particle_contact_stops_a_close_pair_approaching_and_keeps_momentum():
     x = np.array([[0.0, 0.0], [0.03, 0.0], [1.0, 1.0], [0.5, 0.5], [0.53, 0.5]])
     v = np.array([[0.5, 0.0], [-0.5, 0.0], [0.3, 0.2], [-0.5, 0.0], [0.5, 0.0]])
     pt, grid, pairs, data, h = particle_set(x, dx=dx)
-    ops = operators(pt, h, data.mass)
+    ops = stabilisers(pt, h, data.mass)
     pt.set_by_pid("v", v)
     pt.acc.fill(0.0)
     du = ti.Vector.field(2, float, pt.capacity)
@@ -160,7 +166,7 @@ def test_wall_contact_is_order_free_at_a_corner_and_plates_have_their_own_margin
     for order in ([0, 1, 2], [2, 1, 0]):
         kind = np.array([Kind.FLUID, *kinds], np.int8)[order]
         pt, grid, pairs, data, h = particle_set(x[order], kind=kind, dx=dx, face=face[order])
-        ops = operators(pt, h, data.mass)
+        ops = stabilisers(pt, h, data.mass)
         pt.set_by_pid("v", v[order])
         pt.acc.fill(0.0)
         held = ops.wall_contact(pairs, dt, margin, 0.0, 0.0)
@@ -189,7 +195,7 @@ def test_plate_underside_and_top_faces_have_their_own_margins(normal, underside)
     v = np.array([-2.0 * n, zero])
     for bottom, top in ((margin, 0.0), (0.0, margin)):
         pt, grid, pairs, data, h = particle_set(x, kind=[Kind.FLUID, Kind.PLATE], dx=dx, face=face)
-        ops = operators(pt, h, data.mass)
+        ops = stabilisers(pt, h, data.mass)
         pt.set_by_pid("v", v)
         pt.acc.fill(0.0)
         held = ops.wall_contact(pairs, dt, 0.0, bottom, top)
@@ -198,7 +204,7 @@ def test_plate_underside_and_top_faces_have_their_own_margins(normal, underside)
         assert held == int(acts)
         np.testing.assert_allclose(u, -1.0 * n if acts else v[0], atol=1e-12)
     pt, grid, pairs, data, h = particle_set(-x, kind=[Kind.FLUID, Kind.PLATE], dx=dx, face=face)
-    ops = operators(pt, h, data.mass)
+    ops = stabilisers(pt, h, data.mass)
     pt.set_by_pid("v", v)
     pt.acc.fill(0.0)
     assert ops.wall_contact(pairs, dt, 0.0, margin, margin) == 0
