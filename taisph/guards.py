@@ -13,6 +13,31 @@ SAMPLE_MARGIN = 4.0  # sensors and force gauges: their kernel-sum weights over t
 
 
 class StepGuards:
+    def _check_pressure(self, dt: float, k: int, t: float, info, fraction: float, dmax: float):
+        """The solve's answer within the physical bound (PressureSolveError otherwise), the probes sampled.
+        Returns (largest |p|, the probes' values, the bound)."""
+        num = self.scene.numerics
+        u_star = dmax / (fraction * dt) if fraction > 0 else self._u_max  # the predictor's fastest particle
+        p_cap = self.pressure_cap(max(self._u_max, u_star))
+        p_big, worst = self.ppe.largest_pressure()
+        if not p_big <= p_cap:
+            raise PressureSolveError(f"the pressure solve's answer is outside the physical bound: |p| = {p_big:.3g} Pa "
+                                     f"> Numerics.pressure_bound = {num.pressure_bound:g} times rho0 (g Z + u_max^2) "
+                                     f"= {p_cap:.3g} Pa", step=k, time=t + dt, iterations=info.iterations,
+                                     residual=f"{info.residual:.3e}", unknowns=info.unknowns,
+                                     pressure=f"{p_big:.3g} Pa", **self._where(worst))
+        return p_big, self.probes.sample(), p_cap
+
+    def pressure_cap(self, u_max: float) -> float:
+        """The largest |p| (Pa) a step may produce: Numerics.pressure_bound times rho0 (g Z + u_max^2), Z the height
+        of the domain (the grid, from below the bed to the top of the headroom), u_max the fastest fluid particle
+        at t^n or after the predictor. A hydrostatic column is rho0 g Z at most and a stagnation pressure
+        rho0 u^2 / 2; a solve's answer far beyond both is no pressure but the null space of a singular system
+        (the -2e16 Pa of cut-off water, docs/stability.md) or an instability."""
+        mat = self.scene.material
+        z = float(self.grid.hi[-1] - self.grid.lo[-1])
+        return self.scene.numerics.pressure_bound * mat.rho0 * (mat.g * z + u_max * u_max)
+
     def _require_converged(self, info, what: str, step: int, time: float):
         """Stop with PressureSolveError naming the worst row when a solve did not converge."""
         if not info.converged:

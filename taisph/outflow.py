@@ -11,9 +11,12 @@ ParticleEscapeError; the run stops with WaterLossError once the water taken out 
 its mass (all fluid particles carry the same mass, so that is their count). A mirror plane (Scene.mirror) is no
 side: a particle that crosses it is folded back (taisph.mirror) before this check.
 """
+import warnings
+
 import numpy as np
 import taichi as ti
 
+from .errors import SprayWarning, WaterLossError
 from .kinds import Kind
 
 
@@ -81,3 +84,42 @@ class Outflow:
         pt.rows[None] = keep
         pt.n[None] = keep
         return out
+
+
+class SprayRecord:
+    """The spray a run has taken out (`self.out`, set up by the stepper) and the rule that stops it: mixed into
+    taisph.stepper.Stepper, whose outflow, grid and numerics it reads."""
+
+    def _take_out_spray(self, step: int, time: float, pids=None) -> int:
+        """Take out the spray beyond the open top (taisph.outflow), record it, warn the first time, and stop with
+        WaterLossError once more than Numerics.spray_limit of the water has left. Returns how many left now."""
+        self._out_new = None
+        gone = self.outflow.take_out(self.grid.members, pids)
+        if gone is None:
+            return 0
+        n = len(gone["pid"])
+        gone.update(step=np.full(n, step, np.int64), t=np.full(n, time))
+        first = len(self.out["pid"]) == 0
+        self.out = {key: np.concatenate([self.out[key], gone[key]]) for key in self.out}
+        self._out_new = gone
+        if pids is not None:   # restored on resume: recorded already
+            return n
+        total = len(self.out["pid"])
+        frac = total / max(self.n_fluid, 1)
+        where = dict(particle=int(gone["pid"][0]), position=tuple(round(float(c), 6) for c in gone["x"][0]))
+        if first:
+            warnings.warn(f"spray left the domain over the open top at step {step}, t = {time:.6g} s "
+                          f"(particle {where['particle']} at {where['position']}): it is taken out of the "
+                          f"computation and counted (run file /out, steps/out)", SprayWarning, stacklevel=4)
+        limit = self.scene.numerics.spray_limit
+        if frac > limit:
+            raise WaterLossError(f"{total} fluid particles ({100 * frac:.3g} % of the water) have left over the open "
+                                 f"top, more than Numerics.spray_limit = {limit:g} of it (raise the tank's walls or "
+                                 f"Numerics.headroom, or the limit if that loss is acceptable)",
+                                 step=step, time=time, out=total, **where)
+        return n
+
+    def out_summary(self) -> dict:
+        """Spray taken out so far: {"out": particles, "out_fraction": of the water's mass}."""
+        n = len(self.out["pid"])
+        return {"out": n, "out_fraction": n / max(self.n_fluid, 1)}

@@ -175,14 +175,15 @@ def test_more_ghosts_than_room_stops_the_run_with_a_named_error(tmp_path):
 
 def test_every_pass_writes_only_what_it_declares_and_leaves_no_ghost_stale(monkeypatch):
     """The stepper syncs the mirror's ghosts after each pass with the properties that the pass declares
-    (stepper.WRITES), not by hand. With Stepper.audit_writes on, three steps of the mirrored 3D plate (the paddle,
+    (passes.WRITES), not by hand. With Stepper.audit_writes on, three steps of the mirrored 3D plate (the paddle,
     the damping zone, the projection's density correction, shifting and the contact rules) check every pass:
     it changes no property its entry leaves out, and after it every ghost holds its source's value of every
     property a neighbour reads (mirror.CARRIED). A pass that wrote an undeclared property, or a sync left out,
     fails here by name; before the runner, the ghosts' rho at r^n was last step's (the viscous term and L^n read
     it)."""
     from taisph import scenes
-    from taisph.stepper import WRITES, Stepper
+    from taisph.passes import WRITES
+    from taisph.stepper import Stepper
 
     monkeypatch.setattr(Stepper, "audit_writes", True)
     seen = []
@@ -200,14 +201,13 @@ def test_every_pass_writes_only_what_it_declares_and_leaves_no_ghost_stale(monke
 def test_the_audit_names_an_undeclared_write_and_a_sync_left_out(monkeypatch):
     """The audit itself can fail: a pass whose entry leaves out the pressure it writes is named, and so is a
     ghost left stale when the sync of L is skipped."""
-    from taisph import scenes
-    from taisph import stepper
+    from taisph import passes, scenes, stepper
     from taisph.mirror import Mirror
 
     scene = scenes.plate_impact(dim=3, dx=0.1, symmetry=True)
     monkeypatch.setattr(stepper.Stepper, "audit_writes", True)
     with monkeypatch.context() as m:
-        m.setitem(stepper.WRITES, "restore_pressure", ())
+        m.setitem(passes.WRITES, "restore_pressure", ())
         with pytest.raises(AssertionError, match="'restore_pressure' wrote \\['p'\\]"):
             Simulation(scene).step()
     sync = Mirror.sync
