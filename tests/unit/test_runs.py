@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import taisph
-from taisph import FluidBlock, Numerics, Scene, SolidBox, Tank, pressure
+from taisph import FluidBlock, Numerics, Scene, SolidBox, Tank, cg
 from taisph.errors import (NonFiniteError, PairCapacityError, ParticleEscapeError, PressureSolveError,
                            RunawayError, TimeStepCollapseError)
 from taisph.kinds import Kind
@@ -156,8 +156,8 @@ def test_a_solve_that_stops_making_progress_stops_before_the_cap(tmp_path, monke
     with the largest residual. The rule's own parameters make it certain on any CPU (where the f64 round-off
     floor lies against cg_tol = 1e-14 is not): a factor of 0 counts no progress as enough, so the first solve
     stops after exactly the window's 5 iterations."""
-    monkeypatch.setattr(pressure, "STAGNATION_WINDOW", 5)
-    monkeypatch.setattr(pressure, "STAGNATION_FACTOR", 0.0)
+    monkeypatch.setattr(cg, "STAGNATION_WINDOW", 5)
+    monkeypatch.setattr(cg, "STAGNATION_FACTOR", 0.0)
     sim = Simulation(small_tank(cg_tol=1e-14, t_end=1.0, cg_preconditioner="jacobi"))
     with pytest.raises(PressureSolveError, match=r"did not converge \(stagnation\) at step 1,") as e:
         sim.run(out=tmp_path / "stag.h5")
