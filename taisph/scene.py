@@ -517,6 +517,15 @@ class Numerics:
         return cls(**{**_preset(name).settings, **overrides, "preset": name})
 
     def __post_init__(self):
+        """Every field checked before any compute, in this order (the rules between fields in one place)."""
+        self._check_preset()
+        self._check_rules()
+        self._check_choices()
+        self._check_stabilisers_and_guards()
+        self._check_ranges()
+
+    def _check_preset(self):
+        """A preset's label must come with its settings (Numerics.from_preset sets them)."""
         if self.preset != CUSTOM_PRESET:
             # the field defaults are the default preset's (tests/unit/test_presets.py holds them so): a label whose
             # preset differs from them while every such field still holds its default was not applied
@@ -526,6 +535,9 @@ class Numerics:
                 raise ValueError(f"Numerics(preset={self.preset!r}) labels the numerics but does not set them: "
                                  f"use Numerics.from_preset({self.preset!r}, ...) (or a scene's preset=...), which "
                                  f"sets {', '.join(differ)}")
+
+    def _check_rules(self):
+        """The rules between fields: which predictors go with which source, contact walls."""
         if self.predictor == "half" and self.source == "mixed":
             raise ValueError("predictor='half' carries the density source on by div u*: it needs source='density' "
                              f"or 'projection' (got source={self.source!r})")
@@ -534,10 +546,16 @@ class Numerics:
                              f"velocity) is consistent with it (got source={self.source!r})")
         if self.wall_wet == "contact" and self.wall_rows != "extrapolated":
             raise ValueError("wall_wet='contact' classifies extrapolated wall rows: it needs wall_rows='extrapolated'")
+
+    def _check_choices(self):
+        """Every method field holds a name of its registry (CHOICES)."""
         for name, allowed in CHOICES.items():
             if getattr(self, name) not in allowed:
                 raise ValueError(f"Numerics.{name}={getattr(self, name)!r} is not known: choose one of "
                                  f"{', '.join(allowed)}")
+
+    def _check_stabilisers_and_guards(self):
+        """The contact margins, the surface's divergence threshold and the run's guards."""
         if not (isinstance(self.wall_contact, (int, float)) and 0 <= self.wall_contact < 0.5):
             raise ValueError(f"Numerics.wall_contact={self.wall_contact!r} must be in [0, 0.5) (a fraction of dx; "
                              f"0 turns the no-penetration constraint off, 0.5 would hold water resting on a wall)")
@@ -575,6 +593,9 @@ class Numerics:
         if not (isinstance(self.mirror_room, (int, float)) and 1 <= self.mirror_room < math.inf):
             raise ValueError(f"Numerics.mirror_room={self.mirror_room!r} must be a finite number >= 1 (room for that "
                              f"times the first step's mirror ghosts)")
+
+    def _check_ranges(self):
+        """The remaining numbers within their sensible ranges."""
         for name in ("density_relaxation", "wall_wet_ratio", "shifting", "shifting_speed", "artificial_viscosity", "headroom"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and 0 <= v < math.inf):
@@ -617,8 +638,64 @@ for _group in NUMERICS_GROUPS:
 del _group
 
 
+class _SceneFile:
+    """A Scene's dictionary and JSON form (run files hold it), and the way back; mixed into Scene."""
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, d: dict, *, check_lattice: bool = True) -> "Scene":
+        """The scene of `d` (to_dict's form). check_lattice=False accepts a tank whose sides are no whole number
+        of dx (lattice_problem), as run files written before that rule hold."""
+        token = _CHECK_LATTICE.set(check_lattice)
+        try:
+            return cls._from_parts(d)
+        finally:
+            _CHECK_LATTICE.reset(token)
+
+    @classmethod
+    def _from_parts(cls, d: dict) -> "Scene":
+        known = {f.name for f in fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"scene dictionary has unknown keys {sorted(unknown)}")
+        d = dict(d)
+        d["tank"] = Tank(**d["tank"])
+        d["fluid"] = tuple(FluidBlock(**b) for b in d["fluid"])
+        d["solids"] = tuple(SolidBox(**b) for b in d.get("solids", ()))
+        d["probes"] = tuple(PressureProbe(**p) for p in d.get("probes", ()))
+        d["gauges"] = tuple(WaveGauge(**g) for g in d.get("gauges", ()))
+        d["fronts"] = tuple(SurgeFront(**g) for g in d.get("fronts", ()))
+        d["sensors"] = tuple(Sensor(**g) for g in d.get("sensors", ()))
+        d["forces"] = tuple(ForceGauge(**g) for g in d.get("forces", ()))
+        if d.get("wave_maker") is not None:
+            d["wave_maker"] = WaveMaker(**d["wave_maker"])
+        if d.get("damping") is not None:
+            d["damping"] = DampingZone(**d["damping"])
+        if d.get("slope") is not None:
+            d["slope"] = Slope(**d["slope"])
+        for key, part in (("material", Material), ("numerics", Numerics)):
+            given = dict(d.get(key, {}))
+            if key == "numerics" and given:
+                given = _as_run(given)
+            extra = set(given) - {f.name for f in fields(part)}
+            if extra:
+                raise ValueError(f"scene {key} has unknown fields {sorted(extra)}: written by another taisph "
+                                 f"version (this is {_version()}), or edited by hand")
+            d[key] = part(**given)
+        return cls(**d)
+
+    @classmethod
+    def from_json(cls, text: str, *, check_lattice: bool = True) -> "Scene":
+        return cls.from_dict(json.loads(text), check_lattice=check_lattice)
+
+
 @dataclass(frozen=True)
-class Scene:
+class Scene(_SceneFile):
     """Everything a run needs. Lengths in m, times in s."""
 
     name: str
@@ -642,6 +719,15 @@ class Scene:
     #                                         no wall there, mirror ghosts instead; the scene is one half
 
     def __post_init__(self):
+        """Every field checked before any compute, in this order."""
+        self._check_basics()
+        tol = 1e-9 * max(self.tank.size)
+        self._check_boxes(tol)
+        self._check_instruments(tol)
+        self._check_waves_and_slope(tol)
+
+    def _check_basics(self):
+        """Dimension, spacing, duration, the water and the plane of symmetry; the sequences made tuples."""
         if self.dim not in (2, 3):
             raise ValueError(f"dim={self.dim!r} must be 2 or 3")
         if not (isinstance(self.dx, (int, float)) and math.isfinite(self.dx) and self.dx > 0):
@@ -662,13 +748,15 @@ class Scene:
         if self.mirror and self.dim != 3:
             raise ValueError("mirror=True makes the tank's y = lo face a plane of symmetry: a 3D scene needs it; "
                              "a 2D scene is already a slice")
+
+    def _check_boxes(self, tol: float):
+        """The tank (whole numbers of dx), the water blocks and the solids inside it."""
+        dx = self.dx
         parts = [("tank", self.tank)] + [(f"fluid[{i}]", b) for i, b in enumerate(self.fluid)] \
             + [(f"solids[{i}]", b) for i, b in enumerate(self.solids)]
         for label, box in parts:
             if box.dim != self.dim:
                 raise ValueError(f"{label} is {box.dim}D but the scene is {self.dim}D")
-        tol = 1e-9 * max(self.tank.size)
-        dx = self.dx
         size = list(self.tank.size)
         if self.mirror:
             size[1] *= 2   # the whole tank, both sides of the plane
@@ -695,6 +783,10 @@ class Scene:
             if min(s.size) < dx * (1 - 1e-9):
                 raise ValueError(f"solids[{k}] is {min(s.size):g} m thin, under dx = {dx:g} m: dx is too coarse "
                                  f"to resolve it; use dx <= {min(s.size):g} m")
+
+    def _check_instruments(self, tol: float):
+        """Probes, gauges, fronts, sensors and force gauges: unique names, inside the tank, sensors on a face."""
+        dx = self.dx
         names = [p.name for part in (self.probes, self.gauges, self.fronts, self.sensors, self.forces)
                  for p in part]
         if len(set(names)) != len(names):
@@ -732,6 +824,10 @@ class Scene:
         for fg in self.forces:
             if len(fg.lo) != self.dim or len(fg.hi) != self.dim:
                 raise ValueError(f"force {fg.name!r} box {fg.lo}-{fg.hi} is not {self.dim}D")
+
+    def _check_waves_and_slope(self, tol: float):
+        """The wave maker, the damping zone and the slope within the tank."""
+        dx = self.dx
         if self.wave_maker is not None:
             self._check_wave_maker(tol)
         if self.damping is not None and not (self.tank.lo[0] - tol <= self.damping.x0 < self.tank.hi[0]):
@@ -837,59 +933,6 @@ class Scene:
 
     def with_numerics(self, **changes) -> "Scene":
         return replace(self, numerics=replace(self.numerics, **changes))
-
-    # -- serialisation -------------------------------------------------------------------------------------
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    def to_json(self) -> str:
-        return json.dumps(self.to_dict(), sort_keys=True)
-
-    @classmethod
-    def from_dict(cls, d: dict, *, check_lattice: bool = True) -> "Scene":
-        """The scene of `d` (to_dict's form). check_lattice=False accepts a tank whose sides are no whole number
-        of dx (lattice_problem), as run files written before that rule hold."""
-        token = _CHECK_LATTICE.set(check_lattice)
-        try:
-            return cls._from_parts(d)
-        finally:
-            _CHECK_LATTICE.reset(token)
-
-    @classmethod
-    def _from_parts(cls, d: dict) -> "Scene":
-        known = {f.name for f in fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(f"scene dictionary has unknown keys {sorted(unknown)}")
-        d = dict(d)
-        d["tank"] = Tank(**d["tank"])
-        d["fluid"] = tuple(FluidBlock(**b) for b in d["fluid"])
-        d["solids"] = tuple(SolidBox(**b) for b in d.get("solids", ()))
-        d["probes"] = tuple(PressureProbe(**p) for p in d.get("probes", ()))
-        d["gauges"] = tuple(WaveGauge(**g) for g in d.get("gauges", ()))
-        d["fronts"] = tuple(SurgeFront(**g) for g in d.get("fronts", ()))
-        d["sensors"] = tuple(Sensor(**g) for g in d.get("sensors", ()))
-        d["forces"] = tuple(ForceGauge(**g) for g in d.get("forces", ()))
-        if d.get("wave_maker") is not None:
-            d["wave_maker"] = WaveMaker(**d["wave_maker"])
-        if d.get("damping") is not None:
-            d["damping"] = DampingZone(**d["damping"])
-        if d.get("slope") is not None:
-            d["slope"] = Slope(**d["slope"])
-        for key, part in (("material", Material), ("numerics", Numerics)):
-            given = dict(d.get(key, {}))
-            if key == "numerics" and given:
-                given = _as_run(given)
-            extra = set(given) - {f.name for f in fields(part)}
-            if extra:
-                raise ValueError(f"scene {key} has unknown fields {sorted(extra)}: written by another taisph "
-                                 f"version (this is {_version()}), or edited by hand")
-            d[key] = part(**given)
-        return cls(**d)
-
-    @classmethod
-    def from_json(cls, text: str, *, check_lattice: bool = True) -> "Scene":
-        return cls.from_dict(json.loads(text), check_lattice=check_lattice)
 
     def lattice_problem(self) -> str | None:
         """Why the tank's lattice would leave a gap, or None: each horizontal side must be a whole number of dx

@@ -343,17 +343,7 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
     _finite(H=H, T=T, depth=depth, dx=dx, clearance=clearance, plate_x=plate_x, plate_length=plate_length,
             plate_width=plate_width, thickness=thickness, width=width, working_length=working_length,
             ramp_periods=ramp_periods, t_end=t_end)
-    if width is None:
-        width = 2 * math.floor(0.75 / dx + 0.5) * dx if dim == 3 and isinstance(dx, (int, float)) and dx > 0 else 1.5
-    elif dim == 3 and isinstance(dx, (int, float)) and dx > 0 and isinstance(width, (int, float)):
-        step = 2 * dx if symmetry else dx   # the modelled half must be whole too
-        if whole_spacings(width, step) is None:
-            lo_n = max(1, math.floor(width / step + LATTICE_TOL))
-            what = "its half (symmetry=True) must be a whole number of dx" if symmetry else \
-                "the flume must be a whole number of dx"
-            raise ValueError(f"width={width!r} m is {width / dx:.3f} spacings of dx = {dx:g} m: {what}, or the water "
-                             f"collapses into a gap at the far wall; use e.g. {lo_n * step:.6g} or "
-                             f"{(lo_n + 1) * step:.6g} m, or width=None")
+    width = _plate_flume_width(dim, dx, width, symmetry)
     clearance = 0.3 * H if clearance is None else clearance
     if not (isinstance(clearance, (int, float)) and clearance >= 0):
         raise ValueError(f"clearance={clearance!r} puts the plate's underside below still water, inside the water "
@@ -376,6 +366,47 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
                       t_end=t_end, variant=variant, preset=preset, numerics=numerics, material=material,
                       _kinds=("plate",) + (("plate_strip",) if dim == 2 else ()), **numerics_overrides)
     x_p = base.wave_maker.x
+    box, y_c = _plate_box(base, dim, dx, x_p + plate_x, plate_length, plate_width, depth + clearance, thickness,
+                          clearance, width, symmetry, plate_x, working_length)
+    found = _plate_sensors(sensors, dim, symmetry, plate_length, plate_width, (x_p + plate_x, y_c, box.lo[-1]))
+    gauges = tuple(replace(g, position=(g.position[0],) + (() if dim == 2 else (y_c,))) for g in base.gauges
+                   if not g.name.startswith("r"))
+    if 0 < clearance < dx and plate:
+        warnings.warn(f"plate_impact: the clearance {clearance:g} m between still water and the plate is under "
+                      f"dx = {dx:g} m, so the air gap is under-resolved (the paper's own dx = 5 cm run has this): "
+                      f"the first contact comes early and the impact is smeared", UserWarning, stacklevel=2)
+    mirror = symmetry and dim == 3   # the centre line a plane of mirror ghosts (taisph.mirror), not a wall
+    if not plate:
+        return replace(base, name="plate_impact", gauges=gauges, mirror=mirror)
+    uplift = ForceGauge("uplift", lo=box.lo, hi=box.hi)  # the plate's particles lie inside its box
+    return replace(base, name="plate_impact", gauges=gauges, solids=(box,), mirror=mirror,
+                   sensors=tuple(Sensor(f"s{n}", pos, normal="-z") for n, pos in found),
+                   probes=tuple(PressureProbe(f"p{n}", pos, hydrostatic=False) for n, pos in found),
+                   forces=(uplift,))
+
+
+def _plate_flume_width(dim: int, dx, width, symmetry: bool):
+    """The flume's width (m) for plate_impact: None takes the even number of spacings nearest 1.5 m (3D; 1.5 m in
+    2D, where it is unused); a given width must be a whole number of dx, and with symmetry its half too."""
+    if width is None:
+        return 2 * math.floor(0.75 / dx + 0.5) * dx if dim == 3 and isinstance(dx, (int, float)) and dx > 0 else 1.5
+    if dim == 3 and isinstance(dx, (int, float)) and dx > 0 and isinstance(width, (int, float)):
+        step = 2 * dx if symmetry else dx   # the modelled half must be whole too
+        if whole_spacings(width, step) is None:
+            lo_n = max(1, math.floor(width / step + LATTICE_TOL))
+            what = "its half (symmetry=True) must be a whole number of dx" if symmetry else \
+                "the flume must be a whole number of dx"
+            raise ValueError(f"width={width!r} m is {width / dx:.3f} spacings of dx = {dx:g} m: {what}, or the water "
+                             f"collapses into a gap at the far wall; use e.g. {lo_n * step:.6g} or "
+                             f"{(lo_n + 1) * step:.6g} m, or width=None")
+    return width
+
+
+def _plate_box(base, dim, dx, x_lead, plate_length, plate_width, lo_z, thickness, clearance, width, symmetry,
+               plate_x, working_length):
+    """The plate's SolidBox (its leading edge at x_lead, underside at lo_z) and the flume's centre line y_c (None
+    in 2D), after checking that it fits the flume: thick enough for a wall layer on each face, before the
+    absorber, below the tank's top, no wider than the flume."""
     thickness = 2 * dx if thickness is None else thickness
     if not thickness >= 2 * dx * (1 - 1e-9):
         raise ValueError(f"thickness={thickness!r} m is under 2 dx = {2 * dx:g} m: the plate then has no wall layer "
@@ -384,7 +415,6 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
         raise ValueError(f"the plate runs from {plate_x:g} to {plate_x + plate_length:g} m from the paddle, beyond "
                          f"the working length {working_length:g} m (the absorber starts there): lengthen "
                          f"working_length to >= {plate_x + plate_length:g} m or move the plate")
-    lo_z = depth + clearance
     if lo_z + thickness > base.tank.hi[-1] + 1e-9:
         raise ValueError(f"the plate's top {lo_z + thickness:g} m lies above the tank ({base.tank.hi[-1]:g} m high): "
                          f"lower the clearance {clearance:g} m or the thickness {thickness:g} m")
@@ -397,8 +427,16 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
         across_lo, across_hi = (y_lo,), (y_c + 0.5 * plate_width,)
     else:
         y_c, across_lo, across_hi = None, (), ()
-    box = SolidBox(lo=(x_p + plate_x,) + across_lo + (lo_z,), hi=(x_p + plate_x + plate_length,) + across_hi +
+    box = SolidBox(lo=(x_lead,) + across_lo + (lo_z,), hi=(x_lead + plate_length,) + across_hi +
                    (lo_z + thickness,))
+    return box, y_c
+
+
+def _plate_sensors(sensors, dim, symmetry, plate_length, plate_width, origin):
+    """(number, position) of each sensor modelled: the paper's 5 x 5 layout (scaled to the plate) or `sensors`
+    ((along x from the leading edge, across y from the centre line) in m), on the underside whose leading edge
+    on the centre line is origin = (x, y_c, z); a 2D strip keeps the centre line's, a half (symmetry) y >= 0."""
+    x0, y_c, lo_z = origin
     layout = PAPER_SENSORS if sensors is None else tuple(tuple(float(v) for v in s) for s in sensors)
     if sensors is None and (abs(plate_length - 0.75) > 1e-9 or abs(plate_width - 0.75) > 1e-9):
         # the paper's layout scaled to the plate: same relative positions
@@ -416,21 +454,8 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
             continue  # a 2D plate is a strip: only the centre-line sensors
         if dim == 3 and symmetry and sy < -1e-9:
             continue  # its twin mirror_sensor(n) is in the model
-        found.append((n, (x_p + plate_x + sx,) + (() if dim == 2 else (y_c + sy,)) + (lo_z,)))
-    gauges = tuple(replace(g, position=(g.position[0],) + (() if dim == 2 else (y_c,))) for g in base.gauges
-                   if not g.name.startswith("r"))
-    if 0 < clearance < dx and plate:
-        warnings.warn(f"plate_impact: the clearance {clearance:g} m between still water and the plate is under "
-                      f"dx = {dx:g} m, so the air gap is under-resolved (the paper's own dx = 5 cm run has this): "
-                      f"the first contact comes early and the impact is smeared", UserWarning, stacklevel=2)
-    mirror = symmetry and dim == 3   # the centre line a plane of mirror ghosts (taisph.mirror), not a wall
-    if not plate:
-        return replace(base, name="plate_impact", gauges=gauges, mirror=mirror)
-    uplift = ForceGauge("uplift", lo=box.lo, hi=box.hi)  # the plate's particles lie inside its box
-    return replace(base, name="plate_impact", gauges=gauges, solids=(box,), mirror=mirror,
-                   sensors=tuple(Sensor(f"s{n}", pos, normal="-z") for n, pos in found),
-                   probes=tuple(PressureProbe(f"p{n}", pos, hydrostatic=False) for n, pos in found),
-                   forces=(uplift,))
+        found.append((n, (x0 + sx,) + (() if dim == 2 else (y_c + sy,)) + (lo_z,)))
+    return found
 
 
 SCENES = {
