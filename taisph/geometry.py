@@ -124,6 +124,44 @@ def build_particles(scene: Scene) -> ParticleData:
     if est > scene.numerics.max_particles:
         raise CapacityError(f"the scene needs about {est:,} particles, above max_particles = "
                             f"{scene.numerics.max_particles:,}: use a coarser dx or raise Numerics.max_particles")
+    grid, interior, in_fluid, is_wall, open_space = _lattice_sites(scene)
+    x_fluid, x_wall = grid[in_fluid], grid[is_wall]
+    if len(x_fluid) == 0:
+        raise ValueError(f"no fluid particle fits on the lattice at dx = {dx:g} m: refine dx")
+    rho0 = scene.material.rho0
+    mass = rho0 / lattice_kernel_sum(dim, dx, h)
+    near = _open_near_walls(scene, grid, open_space) if len(x_wall) else open_space.copy()
+    rho_open_wall = mass * kernel_sums(x_wall, grid[near], h, dim)
+    rho_wall = mass * kernel_sums(x_wall, x_wall, h, dim) + rho_open_wall
+    # Wall faces for the no-penetration constraint. A paddle sweeps the space it starts in, so static walls see
+    # the paddle's sites as open (the bed under its stroke must hold water off once the paddle has moved back);
+    # the paddle's own particles see it as solid.
+    face_wall = _wall_faces(x_wall, grid[near], h, dim, dx)
+    kind_wall = np.full(len(x_wall), Kind.WALL, np.int8)
+    if scene.wave_maker is not None:
+        pad = scene.paddle_box()
+        in_pad = in_box(grid, pad.lo, pad.hi, 1e-9 * dx) & interior
+        paddle = in_pad[is_wall]
+        kind_wall[paddle] = Kind.MOVING_WALL
+        face_wall[~paddle] = _wall_faces(x_wall[~paddle], grid[near | in_pad], h, dim, dx)
+    x_wall, rho_wall, rho_open_wall, face_wall, kind_wall = _with_solids(scene, mass, x_wall, rho_wall,
+                                                                         rho_open_wall, face_wall, kind_wall)
+    x = np.concatenate([x_fluid, x_wall])
+    kind = np.concatenate([np.full(len(x_fluid), Kind.FLUID, np.int8), kind_wall])
+    rho_ref = np.concatenate([np.full(len(x_fluid), rho0), rho_wall])
+    rho_open = np.concatenate([np.full(len(x_fluid), rho0), rho_open_wall])
+    if len(x) > scene.numerics.max_particles:
+        raise CapacityError(f"the scene has {len(x):,} particles, above max_particles = "
+                            f"{scene.numerics.max_particles:,}: use a coarser dx or raise Numerics.max_particles")
+    face = np.concatenate([np.zeros_like(x_fluid, dtype=np.float64), face_wall])
+    return ParticleData(x=x, kind=kind, rho_ref=rho_ref, rho_open=rho_open, mass=mass, volume=mass / rho0,
+                        face=face)
+
+
+def _lattice_sites(scene: Scene):
+    """The tank's lattice (walls included) and its masks: interior, fluid, wall and open space (neither a solid
+    nor shadowed by a solid's own lattice)."""
+    dim, dx = scene.dim, scene.dx
     layers = scene.wall_layers
     tank = scene.tank
     axes, inside = [], []
@@ -158,38 +196,30 @@ def build_particles(scene: Scene) -> ParticleData:
     in_fluid &= interior & ~in_solid & ~shadowed
     is_wall = (~interior | in_solid) & ~buried
     open_space = interior & ~in_solid & ~shadowed
+    return grid, interior, in_fluid, is_wall, open_space
 
-    x_fluid, x_wall = grid[in_fluid], grid[is_wall]
-    if len(x_fluid) == 0:
-        raise ValueError(f"no fluid particle fits on the lattice at dx = {dx:g} m: refine dx")
-    rho0 = scene.material.rho0
-    mass = rho0 / lattice_kernel_sum(dim, dx, h)
-    # Open sites within 2h of a wall are all the wall density needs.
+
+def _open_near_walls(scene: Scene, grid, open_space):
+    """The open sites within 2h of a wall face, a solid, the paddle or the slope: all the wall density needs."""
+    dim, h, tank = scene.dim, scene.h, scene.tank
     near = open_space.copy()
-    if len(x_wall):
-        far_from_faces = np.ones(len(grid), bool)
-        for a in range(dim):
-            far_from_faces &= (grid[:, a] > tank.lo[a] + SUPPORT * h) & \
-                              ((a == dim - 1) | (grid[:, a] < tank.hi[a] - SUPPORT * h))
-        boxes = list(scene.solids) + ([scene.paddle_box()] if scene.wave_maker is not None else [])
-        for s in boxes:
-            far_from_faces &= ~in_box(grid, np.asarray(s.lo) - SUPPORT * h, np.asarray(s.hi) + SUPPORT * h, 0)
-        if scene.slope is not None:
-            far_from_faces &= grid[:, -1] - tank.lo[-1] > scene.slope.height(grid[:, 0] + SUPPORT * h) + SUPPORT * h
-        near &= ~far_from_faces
-    rho_open_wall = mass * kernel_sums(x_wall, grid[near], h, dim)
-    rho_wall = mass * kernel_sums(x_wall, x_wall, h, dim) + rho_open_wall
-    # Wall faces for the no-penetration constraint. A paddle sweeps the space it starts in, so static walls see
-    # the paddle's sites as open (the bed under its stroke must hold water off once the paddle has moved back);
-    # the paddle's own particles see it as solid.
-    face_wall = _wall_faces(x_wall, grid[near], h, dim, dx)
-    kind_wall = np.full(len(x_wall), Kind.WALL, np.int8)
-    if scene.wave_maker is not None:
-        pad = scene.paddle_box()
-        in_pad = in_box(grid, pad.lo, pad.hi, tol) & interior
-        paddle = in_pad[is_wall]
-        kind_wall[paddle] = Kind.MOVING_WALL
-        face_wall[~paddle] = _wall_faces(x_wall[~paddle], grid[near | in_pad], h, dim, dx)
+    far_from_faces = np.ones(len(grid), bool)
+    for a in range(dim):
+        far_from_faces &= (grid[:, a] > tank.lo[a] + SUPPORT * h) & \
+                          ((a == dim - 1) | (grid[:, a] < tank.hi[a] - SUPPORT * h))
+    boxes = list(scene.solids) + ([scene.paddle_box()] if scene.wave_maker is not None else [])
+    for s in boxes:
+        far_from_faces &= ~in_box(grid, np.asarray(s.lo) - SUPPORT * h, np.asarray(s.hi) + SUPPORT * h, 0)
+    if scene.slope is not None:
+        far_from_faces &= grid[:, -1] - tank.lo[-1] > scene.slope.height(grid[:, 0] + SUPPORT * h) + SUPPORT * h
+    near &= ~far_from_faces
+    return near
+
+
+def _with_solids(scene: Scene, mass: float, x_wall, rho_wall, rho_open_wall, face_wall, kind_wall):
+    """The tank's walls with every solid's own particles appended (Kind.PLATE), each side's densities counting
+    the other: the tank walls see the solids as walls, not as open space."""
+    h, dim = scene.h, scene.dim
     solid_parts = [_solid_particles(scene, k, mass) for k in range(len(scene.solids))]
     if solid_parts:
         # the tank walls' own densities and faces see the solids as walls, not as open space
@@ -202,16 +232,7 @@ def build_particles(scene: Scene) -> ParticleData:
         rho_open_wall = np.concatenate([rho_open_wall] + [p[2] for p in solid_parts])
         face_wall = np.concatenate([face_wall] + [p[3] for p in solid_parts])
         kind_wall = np.concatenate([kind_wall, np.full(len(x_solid), Kind.PLATE, np.int8)])
-    x = np.concatenate([x_fluid, x_wall])
-    kind = np.concatenate([np.full(len(x_fluid), Kind.FLUID, np.int8), kind_wall])
-    rho_ref = np.concatenate([np.full(len(x_fluid), rho0), rho_wall])
-    rho_open = np.concatenate([np.full(len(x_fluid), rho0), rho_open_wall])
-    if len(x) > scene.numerics.max_particles:
-        raise CapacityError(f"the scene has {len(x):,} particles, above max_particles = "
-                            f"{scene.numerics.max_particles:,}: use a coarser dx or raise Numerics.max_particles")
-    face = np.concatenate([np.zeros_like(x_fluid, dtype=np.float64), face_wall])
-    return ParticleData(x=x, kind=kind, rho_ref=rho_ref, rho_open=rho_open, mass=mass, volume=mass / rho0,
-                        face=face)
+    return x_wall, rho_wall, rho_open_wall, face_wall, kind_wall
 
 
 def _mirrored_half(scene: Scene) -> ParticleData:
