@@ -238,18 +238,8 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
                          ("wave_flume",) + (("slope",) if absorber == "slope" else ()) + tuple(_kinds))
     room = math.ceil((0.5 * stroke + 2 * dx) / dx) * dx  # behind the paddle at full retraction, 2 dx spare
     x_p = room + numerics.support_layers * dx  # the paddle is as thick as the tank's walls
-    x_abs = x_p + working_length
-    if absorber == "damping":
-        if damping_length is None:
-            damping_length = L
-        length = x_abs + damping_length
-        damping, beach = DampingZone(x_abs, length, sigma_max), None
-    else:
-        if not 0 < slope <= 1:
-            raise ValueError(f"slope={slope!r} must be a rise over run in (0, 1], e.g. 1/20")
-        # the beach rises above the crest so the run-up stays on it
-        length = x_abs + (depth + H) / slope
-        damping, beach = None, Slope(x_abs, slope)
+    length, damping, beach = _flume_absorber(absorber, x_p + working_length, L if damping_length is None else
+                                             damping_length, sigma_max, slope, depth + H)
     length = math.ceil(length / dx - 1e-9) * dx  # a whole number of spacings: no gap at the far wall
     if freeboard is None:
         freeboard = max(0.5 * depth, 3 * H)
@@ -257,21 +247,8 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
     mid = () if dim == 2 else (0.5 * width,)
     tank = Tank(lo=(0.0,) * dim, hi=(length,) + across + (depth + freeboard,))
     water = FluidBlock(lo=(x_p,) + (0.0,) * (dim - 1), hi=(length,) + across + (depth,))
-    points = [(f"g{round(s * 100)}", s) for s in gauges] + [("L1", L)] + \
-             [(f"r{i}", 3.0 + f * L) for i, f in enumerate(REFLECTION_SPACING)]
-    names = [name for name, _ in points]
-    if len(set(names)) != len(names):
-        raise ValueError(f"gauges={tuple(gauges)} gives gauge names {names} that are not unique (g + the distance "
-                         f"in cm; L1 and r0-r2 are reserved): space the gauges at least 1 cm apart")
-    near = 0.5 * stroke + dx
-    for name, s in points:
-        if s <= near:
-            raise ValueError(f"gauge {name!r} at {s:g} m from the paddle lies within its stroke plus dx "
-                             f"({near:.3f} m): put it further out")
-        if not 0 < s < working_length:
-            raise ValueError(f"gauge {name!r} at {s:g} m from the paddle lies outside the flume's working "
-                             f"length {working_length:g} m (in the absorber or beyond): lengthen working_length")
-    wave_gauges = tuple(WaveGauge(name, (x_p + s,) + mid) for name, s in points)
+    wave_gauges = tuple(WaveGauge(name, (x_p + s,) + mid)
+                        for name, s in _flume_gauge_points(gauges, L, 0.5 * stroke + dx, working_length))
     return Scene(name="wave_flume", dim=dim, dx=dx, tank=tank, fluid=(water,), gauges=wave_gauges,
                  wave_maker=WaveMaker(x=x_p, H=H, T=T, ramp_periods=ramp_periods, second_order=second_order),
                  damping=damping, slope=beach, material=material or Material(), numerics=numerics, t_end=t_end)
@@ -280,6 +257,38 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
 # The paper's sensor layout (Fig. 3 of Zheng et al. 2014): 5 x 5, 15 cm apart, the outer ones 7.5 cm from the
 # edges of the 0.75 m plate. Positions are (along x from the plate's leading edge, across y from its centre line).
 PAPER_SENSORS = tuple((0.075 + 0.15 * row, -0.3 + 0.15 * col) for row in range(5) for col in range(5))
+
+
+def _flume_absorber(absorber: str, x_abs: float, damping_length: float, sigma_max: float, slope: float,
+                    crest: float):
+    """(the flume's length before rounding to whole dx, its DampingZone or None, its Slope or None) for an
+    absorber starting at x_abs: a damping zone damping_length long, or a beach of rise `slope` up to the crest
+    height above the bed (so the run-up stays on it)."""
+    if absorber == "damping":
+        length = x_abs + damping_length
+        return length, DampingZone(x_abs, length, sigma_max), None
+    if not 0 < slope <= 1:
+        raise ValueError(f"slope={slope!r} must be a rise over run in (0, 1], e.g. 1/20")
+    return x_abs + crest / slope, None, Slope(x_abs, slope)
+
+
+def _flume_gauge_points(gauges, L: float, near: float, working_length: float) -> list:
+    """(name, distance from the paddle) of the flume's gauges: g<cm> at `gauges`, L1 one wavelength out and the
+    reflection gauges r0-r2; each beyond `near` (the stroke's reach) and within the working length."""
+    points = [(f"g{round(s * 100)}", s) for s in gauges] + [("L1", L)] + \
+             [(f"r{i}", 3.0 + f * L) for i, f in enumerate(REFLECTION_SPACING)]
+    names = [name for name, _ in points]
+    if len(set(names)) != len(names):
+        raise ValueError(f"gauges={tuple(gauges)} gives gauge names {names} that are not unique (g + the distance "
+                         f"in cm; L1 and r0-r2 are reserved): space the gauges at least 1 cm apart")
+    for name, s in points:
+        if s <= near:
+            raise ValueError(f"gauge {name!r} at {s:g} m from the paddle lies within its stroke plus dx "
+                             f"({near:.3f} m): put it further out")
+        if not 0 < s < working_length:
+            raise ValueError(f"gauge {name!r} at {s:g} m from the paddle lies outside the flume's working "
+                             f"length {working_length:g} m (in the absorber or beyond): lengthen working_length")
+    return points
 
 
 def sensor_number(row: int, col: int) -> int:
