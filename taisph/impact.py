@@ -297,6 +297,42 @@ def figure_unit(unit: str, dim: int) -> str:
 PEAK_STEPS = 6         # a filtered peak is resolved when the run's largest step is under duration / this
 
 
+def _sensor_entries(run, layout: dict, windows, threshold: float, suction: float, peak_duration: float):
+    """Per sensor of `layout` (sensor_layout) its entry of plate_summary (the paper's estimate and the Shepard
+    probe, medians over the waves), and the sensors' Impacts raw and filtered over peak_duration."""
+    t, T = run.t, run.scene.wave_maker.T
+    sensors, found, smooth = {}, {}, {}
+    for name, (n, row, col, sx, sy) in layout.items():
+        entry = dict(number=n, row=row, col=col, x=sx, y=sy)
+        for kind, key in (("sensor", name), ("probe", f"p{n}")):
+            im = impacts(t, run.probes[key], T, threshold=threshold, suction=suction, windows=windows)
+            if kind == "sensor":
+                found[name] = im
+                smooth[name] = impacts(t, filtered(t, run.probes[key], peak_duration), T, threshold=threshold,
+                                       suction=suction, windows=windows)
+            entry[kind] = dict(significant=im.significant, significant_error=im.significant_error,
+                               waves=im.n, period=im.period,
+                               max=float(im.peak.max()) if im.n else math.nan,
+                               suction_share=float(np.median(im.suction_share)) if im.n else math.nan,
+                               oscillation=float(np.median(im.oscillation)) if im.n else math.nan,
+                               impulse=float(np.median(im.impulse)) if im.n else math.nan,
+                               duration=float(np.median(im.duration)) if im.n else math.nan)
+        entry["sensor"]["significant_filtered"] = smooth[name].significant
+        sensors[n] = entry
+    return sensors, found, smooth
+
+
+def _mirror_difference(sensors: dict) -> float:
+    """The largest difference between the significant peaks of mirror sensors (scenes.mirror_sensor) over the
+    sensors' mean, for a full-width 3D run; NaN where none pairs up."""
+    from .scenes import mirror_sensor
+
+    diffs = [abs(e["sensor"]["significant"] - sensors[mirror_sensor(n)]["sensor"]["significant"])
+             for n, e in sensors.items() if mirror_sensor(n) in sensors and mirror_sensor(n) != n]
+    ref = np.nanmean([e["sensor"]["significant"] for e in sensors.values()])
+    return float(np.nanmax(diffs) / ref) if diffs and ref > 0 else math.nan
+
+
 def plate_summary(run, *, t_start: float | None = None, threshold: float | None = None,
                   suction: float = 0.05, peak_duration: float = PEAK_DURATION) -> dict:
     """Impact figures of a plate_impact run: per sensor (paper's estimate `s<n>` and Shepard probe `p<n>`) the
@@ -316,7 +352,6 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
     that keeps the impulse and not the step; `peak_resolved` says whether the run's largest step after t_start
     was under peak_duration / PEAK_STEPS (6: with the projection, at the plate strip's last dt halving, 6 -> 3
     ms, a 40 ms peak moved by 7 %; docs/stability.md), and `dt_largest` gives that step."""
-    from .scenes import mirror_sensor
     from .waves import LinearWave
 
     scene = run.scene
@@ -332,25 +367,7 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
     uplift = run.forces["uplift_z"]  # the vertical component, in 2D too
     windows = impact_windows(t, uplift, T, t_start)
     layout = sensor_layout(scene)
-    sensors = {}
-    found, smooth = {}, {}
-    for name, (n, row, col, sx, sy) in layout.items():
-        entry = dict(number=n, row=row, col=col, x=sx, y=sy)
-        for kind, key in (("sensor", name), ("probe", f"p{n}")):
-            im = impacts(t, run.probes[key], T, threshold=threshold, suction=suction, windows=windows)
-            if kind == "sensor":
-                found[name] = im
-                smooth[name] = impacts(t, filtered(t, run.probes[key], peak_duration), T, threshold=threshold,
-                                       suction=suction, windows=windows)
-            entry[kind] = dict(significant=im.significant, significant_error=im.significant_error,
-                               waves=im.n, period=im.period,
-                               max=float(im.peak.max()) if im.n else math.nan,
-                               suction_share=float(np.median(im.suction_share)) if im.n else math.nan,
-                               oscillation=float(np.median(im.oscillation)) if im.n else math.nan,
-                               impulse=float(np.median(im.impulse)) if im.n else math.nan,
-                               duration=float(np.median(im.duration)) if im.n else math.nan)
-        entry["sensor"]["significant_filtered"] = smooth[name].significant
-        sensors[n] = entry
+    sensors, found, smooth = _sensor_entries(run, layout, windows, threshold, suction, peak_duration)
     lags = row_lags(found, {k: v[1] for k, v in layout.items()})
     spacing = {r: float(np.mean([v[3] for v in layout.values() if v[1] == r])) for r in lags}
     x0 = spacing.get(0, 0.0)
@@ -358,12 +375,7 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
     area = float(np.prod(np.asarray(plate.size[:-1])))  # m^2 (m in 2D): the uplift of the threshold pressure
     up = impacts(t, uplift, T, threshold=threshold * area, windows=windows)
     half = _is_half(scene)
-    asym = math.nan
-    if scene.dim == 3 and not half:
-        diffs = [abs(e["sensor"]["significant"] - sensors[mirror_sensor(n)]["sensor"]["significant"])
-                 for n, e in sensors.items() if mirror_sensor(n) in sensors and mirror_sensor(n) != n]
-        ref = np.nanmean([e["sensor"]["significant"] for e in sensors.values()])
-        asym = float(np.nanmax(diffs) / ref) if diffs and ref > 0 else math.nan
+    asym = _mirror_difference(sensors) if scene.dim == 3 and not half else math.nan
     all_sig = [e["sensor"]["significant"] for e in sensors.values() if np.isfinite(e["sensor"]["significant"])]
     periods = [e["sensor"]["period"] for e in sensors.values() if np.isfinite(e["sensor"]["period"])]
     durations = [e["sensor"]["duration"] for e in sensors.values() if np.isfinite(e["sensor"]["duration"])]
