@@ -354,18 +354,8 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
             ramp_periods=ramp_periods, t_end=t_end)
     width = _plate_flume_width(dim, dx, width, symmetry)
     clearance = 0.3 * H if clearance is None else clearance
-    if not (isinstance(clearance, (int, float)) and clearance >= 0):
-        raise ValueError(f"clearance={clearance!r} puts the plate's underside below still water, inside the water "
-                         f"at rest: give a clearance >= 0 m (0: the underside touches still water; the paper's is "
-                         f"0.3 H = {0.3 * H:g} m)")
-    if not plate_length > 0 or not plate_width > 0:
-        raise ValueError(f"the plate {plate_length!r} x {plate_width!r} m must have positive sides")
-    from .waves import LinearWave, PistonMotion
-    g = (material or Material()).g
-    near = 0.5 * PistonMotion(LinearWave(H=H, T=T, d=depth, g=g), ramp_periods=ramp_periods).stroke + 2 * dx
-    if not plate_x > near:
-        raise ValueError(f"plate_x={plate_x!r} m puts the plate's leading edge within the paddle's stroke plus "
-                         f"2 dx ({near:.3f} m from the paddle): move it further out")
+    _check_plate_placement(H, T, depth, dx, clearance, plate_x, plate_length, plate_width, ramp_periods,
+                           (material or Material()).g)
     if symmetry and sensors is not None:
         raise ValueError("symmetry=True reads the sensors at y < 0 from their mirror twins, which needs the paper's "
                          "layout: leave sensors=None, or model the whole width")
@@ -392,6 +382,22 @@ def plate_impact(dim: int = 3, H: float = 0.125, T: float = 1.4, depth: float = 
                    sensors=tuple(Sensor(f"s{n}", pos, normal="-z") for n, pos in found),
                    probes=tuple(PressureProbe(f"p{n}", pos, hydrostatic=False) for n, pos in found),
                    forces=(uplift,))
+
+
+def _check_plate_placement(H, T, depth, dx, clearance, plate_x, plate_length, plate_width, ramp_periods, g):
+    """The plate's underside at or above still water, its sides positive, its leading edge beyond the paddle's
+    stroke plus 2 dx."""
+    if not (isinstance(clearance, (int, float)) and clearance >= 0):
+        raise ValueError(f"clearance={clearance!r} puts the plate's underside below still water, inside the water "
+                         f"at rest: give a clearance >= 0 m (0: the underside touches still water; the paper's is "
+                         f"0.3 H = {0.3 * H:g} m)")
+    if not plate_length > 0 or not plate_width > 0:
+        raise ValueError(f"the plate {plate_length!r} x {plate_width!r} m must have positive sides")
+    from .waves import LinearWave, PistonMotion
+    near = 0.5 * PistonMotion(LinearWave(H=H, T=T, d=depth, g=g), ramp_periods=ramp_periods).stroke + 2 * dx
+    if not plate_x > near:
+        raise ValueError(f"plate_x={plate_x!r} m puts the plate's leading edge within the paddle's stroke plus "
+                         f"2 dx ({near:.3f} m from the paddle): move it further out")
 
 
 def _plate_flume_width(dim: int, dx, width, symmetry: bool):
