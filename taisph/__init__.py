@@ -1,6 +1,5 @@
 """taisph: a Taichi projection-ISPH wave flume for wave impact on horizontal plates (after Zheng et al. 2014)."""
-__version__ = "0.1.0"
-
+from .version import __version__  # noqa: F401
 from .backend import init  # noqa: E402
 from .errors import (CapacityError, NonFiniteError, PairCapacityError, ParticleEscapeError,  # noqa: E402
                      PressureSolveError, RunawayError, SimulationError, TimeStepCollapseError)

@@ -35,6 +35,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .scenes import mirror_sensor
+from .waves import LinearWave
+
 
 @dataclass
 class Impacts:
@@ -325,8 +328,6 @@ def _sensor_entries(run, layout: dict, windows, threshold: float, suction: float
 def _mirror_difference(sensors: dict) -> float:
     """The largest difference between the significant peaks of mirror sensors (scenes.mirror_sensor) over the
     sensors' mean, for a full-width 3D run; NaN where none pairs up."""
-    from .scenes import mirror_sensor
-
     diffs = [abs(e["sensor"]["significant"] - sensors[mirror_sensor(n)]["sensor"]["significant"])
              for n, e in sensors.items() if mirror_sensor(n) in sensors and mirror_sensor(n) != n]
     ref = np.nanmean([e["sensor"]["significant"] for e in sensors.values()])
@@ -352,8 +353,6 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
     that keeps the impulse and not the step; `peak_resolved` says whether the run's largest step after t_start
     was under peak_duration / PEAK_STEPS (6: with the projection, at the plate strip's last dt halving, 6 -> 3
     ms, a 40 ms peak moved by 7 %; docs/stability.md), and `dt_largest` gives that step."""
-    from .waves import LinearWave
-
     scene = run.scene
     wm = scene.wave_maker
     g, rho0 = scene.material.g, scene.material.rho0

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import h5py
 import numpy as np
 
-from . import __version__
+from .version import __version__
 from .scene import Scene
 
 FORMAT = "taisph-run-1"

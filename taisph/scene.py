@@ -14,6 +14,8 @@ import numpy as np
 
 from .methods import REGISTRY, choices as method_choices, departures_table as _departures_table
 from .presets import CUSTOM as CUSTOM_PRESET, DEFAULT_PRESET, preset as _preset
+from .version import __version__
+from .waves import LinearWave, PistonMotion, SeriesMotion
 
 # Scene.from_dict(check_lattice=False) reads run files written before the whole-dx rule existed
 _CHECK_LATTICE = contextvars.ContextVar("taisph_check_lattice", default=True)
@@ -53,7 +55,6 @@ def resolve_aliases(kw: dict) -> dict:
 
 
 def _version() -> str:
-    from . import __version__
     return __version__
 
 
@@ -263,7 +264,6 @@ class WaveMaker:
 
     def motion(self, depth: float, g: float):
         """The paddle motion (displacement(t), velocity(t) in m, m/s); raises ValueError for a breaking wave."""
-        from .waves import LinearWave, PistonMotion, SeriesMotion
 
         if self.series_t or self.series_x:
             return SeriesMotion(self.series_t, self.series_x)

@@ -6,6 +6,7 @@ import math
 from .presets import DEFAULT_PRESET, preset as _preset
 from .scene import (LATTICE_TOL, DampingZone, FluidBlock, ForceGauge, Material, Numerics, PressureProbe, Scene,
                     Sensor, Slope, SolidBox, SurgeFront, Tank, WaveGauge, WaveMaker, resolve_aliases, whole_spacings)
+from .waves import LinearWave, PistonMotion
 
 
 def _finite(**values):
@@ -203,8 +204,6 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
     without it the waves breaking on the shoreline stack particles into a clump the solve cannot handle (11.4 s
     at dx = 0.04 m, docs/stability.md, clumps); the damping zone has no breaking, and the rule would lengthen its
     waves by 0.4-0.6 % (measured)."""
-    from .waves import LinearWave, PistonMotion
-
     if not isinstance(dim, int) or dim not in (2, 3):
         raise ValueError(f"dim={dim!r} must be 2 or 3")
     if absorber not in ("damping", "slope"):
@@ -393,7 +392,6 @@ def _check_plate_placement(H, T, depth, dx, clearance, plate_x, plate_length, pl
                          f"0.3 H = {0.3 * H:g} m)")
     if not plate_length > 0 or not plate_width > 0:
         raise ValueError(f"the plate {plate_length!r} x {plate_width!r} m must have positive sides")
-    from .waves import LinearWave, PistonMotion
     near = 0.5 * PistonMotion(LinearWave(H=H, T=T, d=depth, g=g), ramp_periods=ramp_periods).stroke + 2 * dx
     if not plate_x > near:
         raise ValueError(f"plate_x={plate_x!r} m puts the plate's leading edge within the paddle's stroke plus "

@@ -32,6 +32,8 @@ import time
 
 import numpy as np
 
+from .waves import flume_summary
+
 TS_A = 0.146  # m, the dam-break column
 # (resolution label, value): dx in m, or a/dx for the dam break. Every dx divides the depth 0.8 m.
 RESOLUTIONS = {
@@ -154,8 +156,6 @@ def front_error(run, reference: np.ndarray, shift: float = 0.2, lo: float = 1.0,
 
 def flume_error(run) -> float:
     """|H1 / H - 1| one wavelength from the paddle."""
-    from .waves import flume_summary
-
     s = flume_summary(run)
     return float(abs(s["H1_L1"] / s["H_target"] - 1))
 
