@@ -52,7 +52,7 @@ STEP_COLUMNS = {
     "elapsed_neighbour": np.float64, "elapsed_operators": np.float64,
     "elapsed_pressure": np.float64, "elapsed_step": np.float64,
 }
-# Old names of step columns (run files written before 2026-12-25 hold these): the wall-clock seconds of a
+# Old names of step columns (earlier run files hold these; docs/guide.md): the wall-clock seconds of a
 # step's parts were "wall_*", which read like wall particles. Reading maps them to the new names, a resumed old
 # file goes on writing into its own datasets, and Run.steps answers to either name.
 STEP_COLUMN_ALIASES = {"wall_neighbour": "elapsed_neighbour", "wall_operators": "elapsed_operators",

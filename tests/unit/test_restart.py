@@ -114,7 +114,7 @@ def test_cli_resume_needs_no_scene(tmp_path):
 
 
 def test_a_run_file_with_the_old_timing_column_names_reads_and_resumes(tmp_path):
-    """Run files written before 2026-12-25 name the step's wall-clock seconds wall_neighbour, wall_operators,
+    """Run files written before the rename name the step's wall-clock seconds wall_neighbour, wall_operators,
     wall_pressure and wall_step (io.STEP_COLUMN_ALIASES). Such a file reads with the new names (and answers to
     the old ones), and a resumed run goes on writing into its own old-named datasets, every column as long as
     the step column."""
