@@ -6,7 +6,7 @@ machines with Mesa's EGL but no GPU its OpenGL probe segfaults. The environment 
 overrides the argument, so ``TAISPH_ARCH=cuda pytest`` moves the whole test suite to a GPU.
 Precision defaults to f64 on the CPU and f32 on CUDA; ``fp64=True/False`` (or ``TAISPH_FP64=1/0``) forces it.
 Taichi's on-disk kernel cache is off (taisph writes no file outside the run directory you name); point
-``TAISPH_KERNEL_CACHE`` at a directory to keep compiled kernels there (start-up 5.5 s -> 1.6 s, measured).
+``TAISPH_KERNEL_CACHE`` at a directory to keep compiled kernels there (a faster start: docs/performance.md).
 """
 from __future__ import annotations
 
@@ -101,10 +101,10 @@ def init(arch: str = "auto", fp64: bool | None = None, *, threads: int | None = 
         kwargs["cpu_max_num_threads"] = threads
     if profile:
         kwargs["kernel_profiler"] = True
-    # Taichi's control-flow-graph optimisation pass holds about 250 MiB while it compiles the cell walks (their
-    # 27 unrolled cells) and the probes, memory glibc then keeps: with it off the first step's peak is that much
-    # lower, compiling is faster (two compile-heavy test files: 111 s against 152 s) and the kernels run as fast,
-    # with results that differ at round-off only (docs/performance.md, "compile garbage, not particles").
+    # Taichi's control-flow-graph optimisation pass holds a large block of memory while it compiles the cell
+    # walks (their 3^dim unrolled cells) and the probes, memory glibc then keeps: with it off the first step's
+    # peak is lower, compiling is faster and the kernels run as fast, with results that differ at round-off only
+    # (docs/performance.md, "compile garbage, not particles").
     kwargs["cfg_optimization"] = False
     cache = os.environ.get("TAISPH_KERNEL_CACHE")
     kwargs["offline_cache"] = bool(cache)
@@ -143,8 +143,8 @@ def _libc():
 
 def _limit_malloc_arenas():
     """glibc gives each thread that allocates an arena of its own; Taichi's compile threads leave theirs full of
-    freed LLVM memory that no other thread reuses. One arena keeps it in one place (92 MiB less peak at 229k
-    particles, measured). TAISPH_MALLOC_ARENAS sets the number; 0 leaves glibc's default."""
+    freed LLVM memory that no other thread reuses. One arena keeps it in one place (a lower peak:
+    docs/performance.md). TAISPH_MALLOC_ARENAS sets the number; 0 leaves glibc's default."""
     text = os.environ.get("TAISPH_MALLOC_ARENAS", "1")
     try:
         n = int(text)

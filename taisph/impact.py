@@ -351,8 +351,8 @@ def plate_summary(run, *, t_start: float | None = None, threshold: float | None 
     centre line's counted once. The same peaks of each sensor's series filtered over `peak_duration` (s,
     `filtered`): `significant_filtered` per sensor and `plate_significant_filtered` (with its error), the peak
     that keeps the impulse and not the step; `peak_resolved` says whether the run's largest step after t_start
-    was under peak_duration / PEAK_STEPS (6: with the projection, at the plate strip's last dt halving, 6 -> 3
-    ms, a 40 ms peak moved by 7 %; docs/stability.md), and `dt_largest` gives that step."""
+    was under peak_duration / PEAK_STEPS (the step that resolves a peak of that length: docs/stability.md),
+    and `dt_largest` gives that step."""
     scene = run.scene
     wm = scene.wave_maker
     g, rho0 = scene.material.g, scene.material.rho0

@@ -157,7 +157,7 @@ class Operators:
 
         "symmetric": -sum_j m_j (p_i / rho_i^2 + p_j / rho_j^2) gradW~_ij, Eq. (18) (conserves momentum with the
         plain gradient). Its p_i term acts like a background pressure that makes a square lattice under
-        hydrostatic load linearly unstable (growth ~11/s in still water, found from the step map's Jacobian).
+        hydrostatic load linearly unstable (found from the step map's Jacobian: docs/stability.md).
         "difference": -(1/rho_i) sum_j V_j (p_j - p_i) gradW~_ij, exact for a linear pressure with the corrected
         gradient, but at the free surface the truncated rho_i ~ 0.76 rho0 gives 1.3 g and the surface clumps.
         "hybrid": the difference form at PPE unknowns, -sum_j m (p_j - p_i)/rho_j^2 gradW~ at free-surface

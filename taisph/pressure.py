@@ -179,7 +179,7 @@ class PressureSolver(FreeSurface, ConjugateGradient, CutOffWater):
                         # at r*, but the trapezoid update (Eq. 15) moves r^{n+1} - r* by only dt^2 a_p / 2. For a
                         # compression coordinate the step is then [[1 - b/2, 1 - b/2], [-b, 1 - b]]: |lambda| = 0.71
                         # at b = 1 (Eq. 11), 0.5 at b = 1.5, -1 (unstable) at b = 2. At b = 1 near-wall modes
-                        # outgrow that weak damping after ~5 s in still water; b = 1.5 holds 10 s (measured).
+                        # outgrow that weak damping in still water (docs/stability.md).
                         rhs = self.relax * (self.pt.rho[i] - self.pt.rho_ref[i]) / (self.pt.rho_ref[i] * dt * dt)
                         if ti.static(self.split):
                             # predictor "half": r* is r^n + dt u*/2; the density the step would reach at

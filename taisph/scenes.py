@@ -57,9 +57,8 @@ def hydrostatic(dim: int = 2, dx: float = 0.04, depth: float = 0.8, length: floa
     gives one field by field instead; keywords change single fields of either.
 
     The artificial viscosity defaults to 0.01 (Scene.nu_artificial, the preset's "hydrostatic" setting), as in
-    the wave scenes: without it a surface mode grows at about 0.7/s from 8 s and the 2D tank at dx = 0.02 m
-    blows up at 16.8 s; with it the kinetic energy decays to 1e-14 M g d by 30 s (docs/stability.md, the
-    stability suite).
+    the wave scenes: without it a surface mode grows and the tank blows up; with it the kinetic energy decays
+    (docs/stability.md, the stability suite).
     """
     _finite(dx=dx, depth=depth, length=length, width=width, freeboard=freeboard, t_end=t_end)
     numerics = _numerics(numerics, variant, numerics_overrides, preset, ("hydrostatic",))
@@ -193,17 +192,15 @@ def wave_flume(dim: int = 2, H: float = 0.125, T: float = 1.4, depth: float = 0.
     (with `variant` and the keyword overrides): set its artificial_viscosity yourself (a warning says so when
     it is 0). 3D: `width` (m) wide, gauges on the centre line.
 
-    Numerics: the preset's (None: the default, "projection": over 40 periods it measured closer to the target
-    wave than "density_source" in a third of the steps, docs/stability.md) with its "wave_flume" settings: the pressure
-    is solved half a step ahead (predictor="half"): the paper's full-step predictor damps a wave by
-    (pi/2) omega dt per period, 6 % of its height over one wavelength at dx = 0.04 m (docs/stability.md,
-    wave height); and an artificial viscosity of 0.02 (Scene.nu_artificial):
+    Numerics: the preset's (None: the default, "projection", closer to the target wave over 40 periods than
+    "density_source" in fewer steps, docs/stability.md) with its "wave_flume" settings: the pressure is solved
+    half a step ahead (predictor="half"): the paper's full-step predictor damps a wave by (pi/2) omega dt per
+    period (docs/stability.md, wave height); and an artificial viscosity of 0.02 (Scene.nu_artificial):
     without one the surface next to the paddle disorders and the run fails within three periods at full height
     (docs/stability.md, wave paddle), and 0.01 no longer holds it once the predictor's damping is gone. With
     absorber="slope" also its "slope" setting, the particle contact rule at 0.5 dx (Numerics.particle_contact):
-    without it the waves breaking on the shoreline stack particles into a clump the solve cannot handle (11.4 s
-    at dx = 0.04 m, docs/stability.md, clumps); the damping zone has no breaking, and the rule would lengthen its
-    waves by 0.4-0.6 % (measured)."""
+    without it the waves breaking on the shoreline stack particles into a clump the solve cannot handle
+    (docs/stability.md, clumps); the damping zone has no breaking, and the rule would lengthen its waves."""
     if not isinstance(dim, int) or dim not in (2, 3):
         raise ValueError(f"dim={dim!r} must be 2 or 3")
     if absorber not in ("damping", "slope"):

@@ -67,8 +67,8 @@ class Simulation(Stepper):
             flush_every: int = 50, snapshot_every: float | None = None, resume: bool = False,
             snapshot_times=()):
         """Advance until t >= t_end (default: the scene's). The last step is not shortened to land on t_end:
-        a step of another length shifts the pressure of the density-invariant source (~1/dt^2), measured as
-        RMS p error 1.3 % -> 8.6 % in still water for a last step 12 % short. With `out`, write a run file;
+        a step of another length shifts the pressure of the density-invariant source (~1/dt^2; docs/stability.md).
+        With `out`, write a run file;
         it is left valid and marked with the error if the run stops on a SimulationError. `snapshot_every`
         (s) writes particle snapshots, which are also the checkpoints `resume` continues from; `resume=True`
         appends to `out` (after `Simulation.resume`). `snapshot_times` (s) adds snapshots at the first step at or
