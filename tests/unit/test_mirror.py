@@ -201,10 +201,10 @@ def test_every_pass_writes_only_what_it_declares_and_leaves_no_ghost_stale(monke
 def test_the_audit_names_an_undeclared_write_and_a_sync_left_out(monkeypatch):
     """The audit itself can fail: a pass whose entry leaves out the pressure it writes is named, and so is a
     ghost left stale when the sync of L is skipped."""
-    from taisph import passes, scenes, stepper
+    from taisph import passes, stepper
     from taisph.mirror import Mirror
 
-    scene = scenes.plate_impact(dim=3, dx=0.1, symmetry=True)
+    scene = block_in_water(True, "projection")
     monkeypatch.setattr(stepper.Stepper, "audit_writes", True)
     with monkeypatch.context() as m:
         m.setitem(passes.WRITES, "restore_pressure", ())
