@@ -7,7 +7,7 @@ as it is). Other particles see ghosts as neighbours in every sum, so a particle 
 support that the whole scene would give it, and the sensors, probes and force gauges near the plane read what the
 whole scene would. Ghosts have no equation of their own: the operators, the integrator and the pressure solve loop
 over the scene's rows only (Particles.rows), and `sync` copies a row's fresh values to its ghosts after each pass
-that writes them (Stepper._run, from the passes' declared writes: every property of CARRIED is fresh in every ghost
+that writes them (PassRunner._run, from the passes' declared writes: every property of CARRIED is fresh in every ghost
 at every pass boundary). In the pressure Poisson equation a ghost's pressure is its source's unknown
 (PressureSolver reads x[image[j]]), and since |x_i - R x_j| = |R x_i - x_j| the coupling of i to j's ghost equals
 that of j to i's ghost: the matrix stays symmetric and CG applies.
@@ -28,7 +28,7 @@ from .errors import ParticleCapacityError
 AXIS = 1  # the plane is normal to y
 
 # The properties that a pass reads at a neighbour j, which may be a ghost: a ghost must hold its source's fresh
-# value of each of them before the next pass reads it (Stepper._run syncs them after every pass that writes one).
+# value of each of them before the next pass reads it (PassRunner._run syncs them after every pass that writes one).
 # The others (x0, v0, p_prev, rho_ref, ...) are read at a particle's own row only, or fixed and copied by `make`.
 CARRIED = ("x", "v", "p", "rho", "rho_n", "rho_fluid", "unknown", "L", "acc")
 

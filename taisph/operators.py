@@ -1,6 +1,7 @@
 """SPH operators on a stored pair list: summation density, the corrected kernel gradient, viscosity, pressure
-gradient and the gradient of a scalar field (the contact rules and shifting are taisph.stabilisers'). Every pass reads pairs the same way: x_ij = x_i - x_j, r_ij, w_ij,
-dw_ij = dW/dr x_ij / r_ij (the gradient with respect to x_i).
+gradient and the gradient of a scalar field (the contact rules and shifting are taisph.stabilisers'). Every
+pass reads pairs the same way (PairList.walk): x_ij = x_i - x_j, r_ij, w_ij, dw_ij = dW/dr x_ij / r_ij (the
+gradient with respect to x_i).
 
 The variant is compiled in: ``standard`` uses grad W (Shao & Lo 2003), ``corrected`` uses L_i grad W
 (Eqs. 16-17 of Zheng et al. 2014 after Khayyer et al. 2008).

@@ -24,7 +24,8 @@ class Stabilisers:
         (Kind.PLATE, a SolidBox) `plate_margin` at its underside (a face whose unit normal has a downward
         component, n < -1/4 along the vertical (last) axis: the lower edges and corners too, whose normals on a
         plate two layers thick have n = -0.55 to -0.71; a thicker plate's side faces have 0) and
-        `plate_top_margin` at its top and sides (a margin <= 0 leaves those faces out). For each wall neighbour j (face offset f_j = depth n_j, see geometry) that particle i is ahead of,
+        `plate_top_margin` at its top and sides (a margin <= 0 leaves those faces out). For each wall neighbour
+        j (face offset f_j = depth n_j, see geometry) that particle i is ahead of,
         (x_i - x_j).n_j > 0, the part of the approach speed -(u^{n+1} - u_j).n_j that would take i from its
         distance `gap` to the face past the margin within the step, max(0, -u.n - (gap - margin)/dt), is removed
         through acc (acc = pressure acceleration, u* in v, x = r*). "Ahead" keeps a face to its own side: a plate
