@@ -44,6 +44,7 @@ def test_plate_impact_demo(tmp_path):
         assert (out / name).stat().st_size > 0, name
 
 
+@pytest.mark.slow(seconds=40)  # a subprocess with its own compiles: the slow suite keeps the default within 5 min
 def test_plate_convergence_demo(tmp_path):
     pytest.importorskip("matplotlib", reason="the table's chart needs matplotlib: pip install -e '.[render]'")
     run_demo("plate_convergence.py", "--arch", "cpu", "--out", str(tmp_path / "c"), cwd=tmp_path)
@@ -51,6 +52,7 @@ def test_plate_convergence_demo(tmp_path):
     assert len(table["rows"]) == 2
 
 
+@pytest.mark.slow(seconds=40)  # a subprocess with its own compiles: the slow suite keeps the default within 5 min
 def test_plate_study_demo(tmp_path):
     pytest.importorskip("dask.distributed", reason="the study runs on Dask: pip install -e .")
     pytest.importorskip("matplotlib", reason="the charts need matplotlib: pip install -e '.[render]'")
@@ -61,6 +63,7 @@ def test_plate_study_demo(tmp_path):
         assert (tmp_path / "ps" / name).stat().st_size > 0, name
 
 
+@pytest.mark.slow(seconds=40)  # a subprocess with its own compiles: the slow suite keeps the default within 5 min
 def test_study_speedup_demo(tmp_path):
     pytest.importorskip("dask.distributed", reason="the study runs on Dask: pip install -e .")
     run_demo("study_speedup.py", "--out", str(tmp_path / "sp"), cwd=tmp_path)

@@ -59,9 +59,9 @@ def run_worker(tmp_path, threads, precision, *args, timeout=900):
     return out.stdout
 
 
-# the default suite fuzzes one thread in f64 and two in f32 (both threadings, both precisions); the other two
-# combinations are slow (issue 26: a default suite of at most 5 minutes)
-DEFAULT_COMBINATIONS = [(2, "f32")]   # f32 and two threads (f64 runs everywhere else); the rest: slow suite
+# every combination runs in the slow suite, each with its estimate (issue 26: a default suite of at most 5 minutes;
+# .ci/run runs them after it)
+DEFAULT_COMBINATIONS = []
 
 
 @pytest.mark.parametrize("threads,precision", [

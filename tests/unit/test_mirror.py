@@ -53,8 +53,12 @@ def test_the_half_is_the_whole_scene_cut_at_the_plane():
     assert half.x[:, 1].min() > 0.5 * WIDTH
 
 
-@pytest.fixture(scope="module", params=[pytest.param(("density_source", "jacobi"), marks=pytest.mark.slow(seconds=40)),
-                                        ("density_source", "multilevel"), ("projection", "jacobi")],
+_SLOW = pytest.mark.slow(seconds=40)
+
+
+@pytest.fixture(scope="module", params=[pytest.param(("density_source", "jacobi"), marks=_SLOW),
+                                        pytest.param(("density_source", "multilevel"), marks=_SLOW),
+                                        ("projection", "jacobi")],
                 ids=lambda p: "-".join(p))
 def pair_of_runs(request):
     """Six steps of each, with the default wall contact rule on: it is order-free (docs/stability.md item 21),

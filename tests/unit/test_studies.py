@@ -63,8 +63,8 @@ def assert_same_as_one_by_one(tmp_path, vary, study_dir, fixed=FIXED):
             assert np.array_equal(a, b), c["name"]
 
 
-# the slow suite (about 40 s on 2 cores): the default keeps one case's bit-for-bit check through the study_speedup
-# demo's smoke run and the named-error study below
+# the slow suite (about 40 s on 2 cores), with the study_speedup demo's smoke run; the default keeps the
+# named-error study below
 @pytest.mark.slow(seconds=60)
 def test_four_cases_on_two_workers_match_the_cases_run_one_by_one_and_a_rerun_keeps_them(tmp_path):
     vary = {"depth": [0.2, 0.3], "courant": [0.2, 0.25]}
