@@ -264,15 +264,14 @@ class PairList:
         self._filter_pass(other, r2, 1)
 
     @ti.func
-    def _take(self, xi, jj, r2, write, base, k):
-        """Count pair (i, jj) if closer than sqrt(r2), storing jj in slot base + k on the writing pass."""
-        kk = k
-        d = xi - self.pt.x[jj]
-        if d.dot(d) < r2:
-            if write:
-                self.j[base + kk] = jj
-            kk += 1
-        return kk
+    def _take(self, jj, ctx: ti.template()):
+        """Count pair (i, jj) if closer than sqrt(ctx.r2), storing jj in slot ctx.base + ctx.k on the writing
+        pass."""
+        d = ctx.xi - self.pt.x[jj]
+        if d.dot(d) < ctx.r2:
+            if ctx.write:
+                self.j[ctx.base + ctx.k] = jj
+            ctx.k += 1
 
     @ti.kernel
     def _cells_pass(self, grid: ti.template(), r2: float, write: ti.i32):
@@ -287,12 +286,12 @@ class PairList:
 
     @ti.func
     def _take_pair(self, i, jj, s, ctx: ti.template()):
-        ctx.k = self._take(ctx.xi, jj, ctx.r2, ctx.write, ctx.base, ctx.k)
+        self._take(jj, ctx)
 
     @ti.func
     def _take_near(self, i, jj, ctx: ti.template()):
         if jj != i:
-            ctx.k = self._take(ctx.xi, jj, ctx.r2, ctx.write, ctx.base, ctx.k)
+            self._take(jj, ctx)
 
     @ti.kernel
     def _filter_pass(self, other: ti.template(), r2: float, write: ti.i32):

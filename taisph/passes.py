@@ -21,6 +21,7 @@ WRITES = {
     "viscous_acceleration": ("acc",),
     "predictor": ("x", "v", "x0", "v0"),
     "_move_paddle": ("x", "v"),
+    "count_every_wall": ("unknown",),
     "classify": ("unknown", "p"),
     "zero_guess": ("p",),
     "extrapolate_guess": ("p", "p_prev"),

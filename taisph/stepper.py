@@ -122,7 +122,7 @@ class Stepper(StepParts, PassRunner, SprayRecord, StepGuards):
         predictor's fraction of the step and its largest displacement."""
         ops, run = self.ops, self._run
         run(ops, "density", self.candidates, self.particles.rho_n)
-        self.particles.unknown.fill(1)  # every wall counts in L^n (the free surface is classified at r*)
+        run(self.ppe, "count_every_wall")   # every wall counts in L^n (the free surface is classified at r*)
         if self.corrected:   # L^n is read by the fluid rows' viscous term only: walls get theirs at r*
             run(ops, "fluid_correction", self.candidates)
         run(ops, "viscous_acceleration", self.candidates)

@@ -62,6 +62,11 @@ class FreeSurface:
             raise ValueError(f"surface_pressure='half_spacing' needs the particle spacing, got dx={dx!r}")
         self.half_dx = 0.5 * float(dx)
 
+    def count_every_wall(self):
+        """unknown = 1 everywhere before the step's first sums: every wall counts in L^n, whose rows are
+        classified only at r* (classify)."""
+        self.pt.unknown.fill(1)
+
     def classify(self, pairs) -> int:
         """Choose the unknowns; returns their number.
 
