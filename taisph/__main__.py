@@ -75,7 +75,7 @@ def _bench(args):
     init(arch=args.arch, fp64={"auto": None, "f64": True, "f32": False}[args.precision], quiet=args.json,
          profile=args.profile)
     main(sizes=args.sizes, steps=args.steps, as_json=args.json, preconditioners=args.preconditioner,
-         neighbour_lists=args.neighbour_list, profile=args.profile)
+         neighbour_lists=args.neighbour_list, profile=args.profile, cg_stops=args.cg_stop)
     return 0
 
 
@@ -159,6 +159,8 @@ def main(argv=None) -> int:
                    help="CG preconditioners to time, each at every size, in this one run")
     b.add_argument("--neighbour-list", nargs="+", choices=("verlet", "direct"), default=["verlet"],
                    help="neighbour lists to time (Numerics.neighbour_list), each with every size and preconditioner")
+    b.add_argument("--cg-stop", nargs="+", choices=("physical", "relative"), default=["physical"],
+                   help="CG stop rules to time (Numerics.cg_stop), each with every other choice")
     b.add_argument("--arch", choices=("auto", "cpu", "cuda"), default="auto")
     b.add_argument("--precision", choices=("auto", "f64", "f32"), default="auto")
     b.add_argument("--profile", action="store_true",

@@ -2,7 +2,11 @@
 per second, CG iterations, and a CG iteration's time against the time to stream its bytes through memory.
 
     python -m taisph bench [--json] [--sizes 50000 231000] [--steps 10] [--preconditioner jacobi multilevel]
-                           [--profile]
+                           [--profile] [--cg-stop physical relative]
+
+Each case also counts, over one untimed step, the kernel launches and host reads a step makes and those a CG
+iteration makes (LaunchCounter): on a GPU they, not the card, bound a step of a few hundred thousand
+particles.
 """
 from __future__ import annotations
 
@@ -96,17 +100,93 @@ def resident_mb() -> float:
         return math.nan
 
 
+class LaunchCounter:
+    """Counts, while it is entered, the Taichi kernel launches from Python and the host reads that wait for the
+    device: a kernel that returns a value, a field element read from Python (`f[None]`), `to_numpy` and
+    `ti.sync`. Those inside `ConjugateGradient._iterate` (the CG's iterations) are counted apart, so that the
+    launches and reads per CG iteration can be told from those of the rest of a step. On the CPU each launch
+    costs about 75 us (../shared/TAICHI_NOTES.md); on a GPU each read stalls the host until the device is done."""
+
+    def __init__(self, solver):
+        self.solver = solver
+        self.launches = self.reads = self.cg_launches = self.cg_reads = self.cg_iterations = 0
+        self._in_cg = False
+
+    def _count(self, read: bool):
+        self.launches += not read
+        self.reads += read
+        if self._in_cg:
+            self.cg_launches += not read
+            self.cg_reads += read
+
+    def __enter__(self):
+        import taichi as ti
+        from taichi.lang.field import ScalarField
+        from taichi.lang.kernel_impl import Kernel
+        from taichi.lang.matrix import MatrixField
+
+        counter, saved = self, []
+
+        def wrap(owner, name, read):
+            original = getattr(owner, name)
+            saved.append((owner, name, original))
+
+            def counted(*args, **kwargs):
+                if read == "kernel":   # a launch, and a blocking read where it returns a value
+                    counter._count(False)
+                    if args[0].return_type:
+                        counter._count(True)
+                else:
+                    counter._count(True)
+                return original(*args, **kwargs)
+            setattr(owner, name, counted)
+
+        wrap(Kernel, "__call__", "kernel")
+        for cls in (ScalarField, MatrixField):
+            wrap(cls, "__getitem__", "read")
+            wrap(cls, "to_numpy", "read")
+        wrap(ti, "sync", "read")
+        iterate = self.solver._iterate
+
+        def cg_iterate(pairs, rz, rnorm, target, it):
+            counter._in_cg = True
+            try:
+                out = iterate(pairs, rz, rnorm, target, it)
+            finally:
+                counter._in_cg = False
+            counter.cg_iterations += out[2] - it
+            return out
+        self.solver._iterate = cg_iterate
+        self._saved = saved
+        return self
+
+    def __exit__(self, *exc):
+        for owner, name, original in reversed(self._saved):
+            setattr(owner, name, original)
+        del self.solver._iterate   # back to the class's method
+        return False
+
+    def figures(self, steps: int) -> dict:
+        it = max(self.cg_iterations, 1)
+        return dict(launches_per_step=self.launches / steps, host_reads_per_step=self.reads / steps,
+                    launches_per_cg_iteration=self.cg_launches / it, host_reads_per_cg_iteration=self.cg_reads / it,
+                    launches_per_step_outside_cg=(self.launches - self.cg_launches) / steps,
+                    host_reads_per_step_outside_cg=(self.reads - self.cg_reads) / steps)
+
+
 def run_case(n_target: int, steps: int, warmup: int = 2, preconditioner: str = "jacobi",
-             neighbour_list: str = "verlet", profile: bool = False) -> dict:
+             neighbour_list: str = "verlet", profile: bool = False, cg_stop: str = "physical") -> dict:
     from .simulation import Simulation
 
     backend = ensure_init()
-    sc = bench_scene(n_target, cg_preconditioner=preconditioner, neighbour_list=neighbour_list)
+    sc = bench_scene(n_target, cg_preconditioner=preconditioner, neighbour_list=neighbour_list, cg_stop=cg_stop)
     rss0 = resident_mb()
     sim = Simulation(sc)
     for _ in range(warmup):  # compile every kernel
         sim.step()
     import taichi as ti
+    with LaunchCounter(sim.ppe) as counter:   # one step, counted apart: the counting's own cost stays untimed
+        sim.step()
     if profile:
         ti.profiler.clear_kernel_profiler_info()
     rows = [sim.step() for _ in range(steps)]
@@ -136,8 +216,9 @@ def run_case(n_target: int, steps: int, warmup: int = 2, preconditioner: str = "
     if ml is not None:  # the multilevel apply reads r, diag, unknown, cell_of and members, writes z
         nbytes += sim.n * (3 * fb + 3 * 4)
     return dict(
-        case=f"hydrostatic3d_{sim.n // 1000}k_{preconditioner}_{neighbour_list}", preconditioner=preconditioner,
-        neighbour_list=neighbour_list, n_particles=sim.n, n_fluid=sim.data.n_fluid, dx=sc.dx,
+        case=f"hydrostatic3d_{sim.n // 1000}k_{preconditioner}_{neighbour_list}_{cg_stop}",
+        preconditioner=preconditioner, neighbour_list=neighbour_list, cg_stop=cg_stop, n_particles=sim.n,
+        n_fluid=sim.data.n_fluid, dx=sc.dx,
         steps=steps, wall_s=wall, ms_per_step=1e3 * wall / steps,
         ms_neighbour=1e3 * statistics.mean(r["elapsed_neighbour"] for r in rows),
         ms_operators=1e3 * statistics.mean(r["elapsed_operators"] for r in rows),
@@ -151,17 +232,19 @@ def run_case(n_target: int, steps: int, warmup: int = 2, preconditioner: str = "
         peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         case_rss_mb=resident_mb() - rss0,   # what this case added to the process (the runtime excluded)
         field_bytes_per_particle=memory_breakdown(sim),
-        arch=backend.arch, precision=backend.precision,
+        arch=backend.arch, precision=backend.precision, **counter.figures(1),
     )
 
 
 def main(sizes=(50_000, 231_000), steps: int = 10, as_json: bool = False,
-         preconditioners=("jacobi",), neighbour_lists=("verlet",), profile: bool = False) -> list[dict]:
+         preconditioners=("jacobi",), neighbour_lists=("verlet",), profile: bool = False,
+         cg_stops=("physical",)) -> list[dict]:
     backend = ensure_init()
     bw = memory_copy_bandwidth()
     out = []
-    for n, pc, nl in [(n, pc, nl) for n in sizes for pc in preconditioners for nl in neighbour_lists]:
-        r = run_case(int(n), steps, preconditioner=pc, neighbour_list=nl, profile=profile)
+    cases = [(n, pc, nl, cs) for n in sizes for pc in preconditioners for nl in neighbour_lists for cs in cg_stops]
+    for n, pc, nl, cs in cases:
+        r = run_case(int(n), steps, preconditioner=pc, neighbour_list=nl, profile=profile, cg_stop=cs)
         r["copy_bandwidth_gb_s"] = bw / 1e9
         r["cg_iter_vs_stream"] = r["cg_iter_ms"] / 1e3 / (r["cg_iter_bytes"] / bw)
         r["machine"] = f"{platform.machine()} {platform.processor() or ''} {platform.node()}".strip()
@@ -174,7 +257,7 @@ def main(sizes=(50_000, 231_000), steps: int = 10, as_json: bool = False,
                   f"{backend.arch}/{backend.precision}\n"
                   f"  {r['ms_per_step']:.1f} ms/step = neighbour {r['ms_neighbour']:.1f} + operators "
                   f"{r['ms_operators']:.1f} + pressure {r['ms_pressure']:.1f} (PPE share {r['ppe_share']:.0%}, "
-                  f"{r['cg_iters_mean']:.0f} CG iterations)\n"
+                  f"{r['cg_iters_mean']:.0f} CG iterations, {r['density_cg_mean']:.0f} in the density correction)\n"
                   f"  {r['particle_steps_per_s']:.3g} particle-steps/s; {r['pairs_per_particle']:.1f} pairs/particle;"
                   f" peak RSS {r['peak_rss_mb']:.0f} MB ({r['peak_rss_mb'] * 2 ** 20 / r['n_particles'] / 1e3:.2f} kB"
                   f" per particle), this case added {r['case_rss_mb']:.0f} MB "
@@ -183,7 +266,11 @@ def main(sizes=(50_000, 231_000), steps: int = 10, as_json: bool = False,
                   + ", ".join(f"{k.replace('_', ' ')} {v:.0f}" for k, v in fields.items() if k != "total") + "\n"
                   f"  CG iteration {r['cg_iter_ms']:.2f} ms for {r['cg_iter_bytes'] / 1e6:.1f} MB = "
                   f"{r['cg_iter_vs_stream']:.2f}x the streaming time at {r['copy_bandwidth_gb_s']:.1f} GB/s copy "
-                  f"bandwidth", flush=True)
+                  f"bandwidth\n"
+                  f"  kernel launches {r['launches_per_step']:.0f} and host reads {r['host_reads_per_step']:.0f} a step "
+                  f"({r['launches_per_step_outside_cg']:.0f} and {r['host_reads_per_step_outside_cg']:.0f} outside "
+                  f"CG); a CG iteration {r['launches_per_cg_iteration']:.2f} launches, "
+                  f"{r['host_reads_per_cg_iteration']:.2f} host reads", flush=True)
     return out
 
 

@@ -19,6 +19,7 @@ class SolveInfo:
     true_residual: float = 0.0  # ||b - A p|| / ||b|| recomputed from p in f64 after the iteration (not the recurrence's)
     floor: float = 0.0          # the residual the stored precision allows (see PressureSolver.true_residual)
     restarts: int = 0           # residual replacements: CG restarted from the true residual after a false stop
+    tolerance: float = 0.0      # the relative residual this solve stopped at (stop_tolerance)
 
 
 # CG stops as stagnated when its best residual has not fallen by STAGNATION_FACTOR within STAGNATION_WINDOW
@@ -33,6 +34,15 @@ MAX_RESTARTS = 3
 # exceeds cg_tol (f32 at large pressures); in f64 it is some 1e-13 and cg_tol decides.
 FLOOR_FACTOR = 8.0
 UNIT_ROUNDOFF = {"f32": 2.0 ** -24, "f64": 2.0 ** -53}
+
+
+def stop_tolerance(tol: float, rms_allowed: float, bnorm: float, n_unknown: int) -> float:
+    """The relative residual ||b - A p|| / ||b|| at which a solve stops: the looser of tol (cg_tol) and an RMS
+    residual over the unknowns of rms_allowed (0: cg_tol alone, Numerics.cg_stop "relative"; taisph.pressure
+    says what rms_allowed is for each solve under "physical")."""
+    if rms_allowed > 0.0 and bnorm > 0.0:
+        tol = max(tol, rms_allowed * math.sqrt(max(n_unknown, 1)) / bnorm)
+    return tol
 
 
 class ConjugateGradient:
@@ -126,8 +136,10 @@ class ConjugateGradient:
         for i in range(self.pt.rows[None]):
             self.d[i] = self.z[i] + beta * self.d[i]
 
-    def solve(self, pairs) -> SolveInfo:
-        """Solve A p = b in place in particles.p, starting from the current p (warm start).
+    def solve(self, pairs, rms_allowed: float | None = None) -> SolveInfo:
+        """Solve A p = b in place in particles.p, starting from the current p (warm start), to the tolerance of
+        `stop_tolerance` (rms_allowed: the RMS residual accepted under cg_stop "physical"; None: the pressure
+        solve's, `pressure_rms_allowed`).
 
         CG stops on the recurrence's residual; that stop is then checked against the true residual b - A p,
         recomputed in f64 (`true_residual`). A stop the true residual does not confirm restarts CG from it
@@ -144,13 +156,15 @@ class ConjugateGradient:
         fb = int(self.fallbacks[None])
         if bnorm == 0.0:
             self.pt.p.fill(0.0)
-            return SolveInfo(True, 0, 0.0, n_unknown, fb)
+            return SolveInfo(True, 0, 0.0, n_unknown, fb, tolerance=self.tol)
+        tol = stop_tolerance(self.tol, self.pressure_rms_allowed if rms_allowed is None else rms_allowed, bnorm,
+                             n_unknown)
         rnorm = math.sqrt(max(self.rr0[None], 0.0))
         it, restarts = 0, 0
         while True:
-            rnorm, rz, it, reason = self._iterate(pairs, rz, rnorm, bnorm, it)
+            rnorm, rz, it, reason = self._iterate(pairs, rz, rnorm, tol * bnorm, it)
             true, floor = self.true_residual(pairs, bnorm)
-            accept = max(self.tol, floor)
+            accept = max(tol, floor)
             if reason != "converged" or true <= accept:
                 break
             if restarts >= MAX_RESTARTS or it >= self.max_iter:
@@ -162,17 +176,17 @@ class ConjugateGradient:
                 rz = ml.apply(self.r, self.z)
                 self.d.copy_from(self.z)
             rnorm = true * bnorm
-        converged = reason == "converged" and true <= max(self.tol, floor)
+        converged = reason == "converged" and true <= max(tol, floor)
         return SolveInfo(converged, it, float(true), n_unknown, fb, "converged" if converged else reason,
-                         float(true), float(floor), restarts)
+                         float(true), float(floor), restarts, tol)
 
-    def _iterate(self, pairs, rz: float, rnorm: float, bnorm: float, it: int):
-        """CG iterations from the current r, z, d until the recurrence's residual reaches tol ||b|| or a stop
-        rule fires; returns (residual norm, r.z, iterations so far, reason)."""
+    def _iterate(self, pairs, rz: float, rnorm: float, target: float, it: int):
+        """CG iterations from the current r, z, d until the recurrence's residual norm reaches `target` or a
+        stop rule fires; returns (residual norm, r.z, iterations so far, reason)."""
         ml = self.preconditioner
         reason = "converged"
         window_best, window_start, best = rnorm, it, rnorm
-        while rnorm > self.tol * bnorm:
+        while rnorm > target:
             if it >= self.max_iter:
                 reason = "iteration cap"
                 break

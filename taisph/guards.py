@@ -43,7 +43,7 @@ class StepGuards:
         if not info.converged:
             raise PressureSolveError(f"{what} did not converge ({info.reason})", step=step, time=time,
                                      iterations=info.iterations, residual=f"{info.residual:.3e}",
-                                     tolerance=self.scene.numerics.cg_tol, unknowns=info.unknowns,
+                                     tolerance=f"{info.tolerance:.3e}", unknowns=info.unknowns,
                                      **self._where(self.ppe.worst_row()))
 
 

@@ -120,6 +120,16 @@ REGISTRIES = (
         Method("extrapolated", "p^n + (dt_n/dt_{n-1})(p^n - p^{n-1})", "taisph"),
         Method("zero", "a cold start", "taisph"),
     )),
+    Registry("cg_stop", "CG stop rule", "cg.ConjugateGradient.solve", (
+        Method("physical", "stop once the RMS residual over the unknowns, in the units of what it leaves, is "
+                           "within tolerance: the pressure solve's as a pressure error, rho0 (Z/pi)^2 r <= "
+                           "cg_pressure_tol rho0 g Z (Z the water's height), the density correction's as the "
+                           "density error, r <= cg_density_tol rho0; or the relative residual within cg_tol, "
+                           "whichever comes first",
+               "taisph (docs/performance.md); Bender & Koschier 2017 (IEEE TVCG 23), whose DFSPH stops on the "
+               "mean density error"),
+        Method("relative", "stop once ||b - A p|| / ||b|| <= cg_tol", "Saad 2003"),
+    )),
     Registry("cg_preconditioner", "CG preconditioner", "multilevel.PRECONDITIONERS", (
         Method("jacobi", "z = r / diag(A)", "Saad 2003 (Iterative Methods for Sparse Linear Systems)"),
         Method("multilevel", "additive aggregation multilevel (BPX) on the neighbour grid's cells",

@@ -38,6 +38,13 @@ class _NoMirror:
         pass
 
 
+def water_height(data, dx: float) -> float:
+    """The water's initial vertical extent + dx (m; 0 without water): the depth scale of the speed limit and of
+    the pressure solve's stop rule."""
+    fluid_z = data.x[data.kind == Kind.FLUID, -1]
+    return float(np.ptp(fluid_z) + dx) if fluid_z.size else 0.0
+
+
 class StepParts:
     """A scene's particles, grid, operators, solvers and samplers (built in this order), and the run's counters."""
 
@@ -116,7 +123,7 @@ class StepParts:
         self.ppe = PressureSolver(pt, pair_cap, h=self.h, mass=data.mass, dx=scene.dx, rho0=scene.material.rho0,
                                   gravity=self.gravity, divergence_threshold=scene.divergence_threshold,
                                   kernel=num.kernel, pressure=num.pressure, surface=num.surface, walls=num.walls,
-                                  time_step=num.time_step, grid=self.grid)
+                                  time_step=num.time_step, grid=self.grid, water_height=water_height(data, scene.dx))
         # scratch of the particle contact rule (its Jacobi pass), allocated only where the rule is on
         self.contact_du = ti.Vector.field(dim, float, shape=pt.capacity) if num.particle_contact > 0 else None
         self.integ = Integrator(pt, self.gravity, num.time_step)
@@ -147,9 +154,8 @@ class StepParts:
         self.resumed_snapshot_every: float | None = None  # the interval of the run file resumed from
         self._u_max = 0.0
         # Numerics.speed_limit in m/s: multiples of sqrt(g D), D the water's initial height (+ dx)
-        fluid_z = data.x[data.kind == Kind.FLUID, -1]
-        self.speed_cap = (num.speed_limit * math.sqrt(scene.material.g * (np.ptp(fluid_z) + dx))
-                          if num.speed_limit > 0 and fluid_z.size else math.inf)
+        d = water_height(data, dx)
+        self.speed_cap = num.speed_limit * math.sqrt(scene.material.g * d) if num.speed_limit > 0 and d else math.inf
         self._dt_last = 0.0  # the last step's dt: 0 until a step has been solved (no p^{n-1} to extrapolate from)
         self.samples = {"probes": np.zeros(0), "wet": np.zeros(0), "gauges": np.zeros(0), "forces": np.zeros(0)}
         self.last_stats: dict = {}

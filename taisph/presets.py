@@ -42,8 +42,10 @@ _STABILISED_SCENES = {
     "plate_strip": dict(plate_contact=0.2),
 }
 
-# Eq. 11's source with the free surface by Eq. 20 alone and the step its force limit needs (docs/stability.md)
-_EQ11 = dict(source="density", free_surface="density", free_surface_sure_ratio=0.9, courant=0.2, force_factor=0.075)
+# Eq. 11's source with the free surface by Eq. 20 alone and the step its force limit needs (docs/stability.md),
+# CG stopped on the relative residual as every run of these formulations was
+_EQ11 = dict(source="density", free_surface="density", free_surface_sure_ratio=0.9, courant=0.2, force_factor=0.075,
+             cg_stop="relative")
 
 # The projection's plate holds the free surface at the hydrostatic pressure half a spacing below it: with p = 0
 # at the surface particles' centres the field's zero sits dx/2 below the surface and a plate meeting the water
@@ -60,7 +62,7 @@ PRESETS = {
                 "spacing below the surface), dt at the velocity CFL (C = 0.25, force limit 0.25 sqrt(h/g))",
         cites="Cummins & Rudman 1999 (J. Comput. Phys. 152); Hu & Adams 2007 (J. Comput. Phys. 227); "
               "Marrone et al. 2010 (SIAM J. Sci. Comput. 32); Monaghan 1992 (force limit)",
-        settings=dict(source="projection", density_relaxation=1.0, free_surface="density_open",
+        settings=dict(source="projection", density_relaxation=1.0, cg_stop="physical", free_surface="density_open",
                       free_surface_sure_ratio=0.9, courant=0.25, force_factor=0.25),
         scene_settings=_PROJECTION_SCENES,
     ),

@@ -25,6 +25,8 @@ residual b - A p in f64, with residual replacement (van der Vorst & Ye 2000, SIA
 recurrence drifted from it.
 """
 
+import math
+
 import taichi as ti
 
 from .cg import UNIT_ROUNDOFF, ConjugateGradient, SolveInfo  # noqa: F401  (SolveInfo: part of this module's API)
@@ -42,10 +44,12 @@ class PressureSolver(FreeSurface, ConjugateGradient, CutOffWater):
     water (taisph.isolation), over one set of fields."""
 
     def __init__(self, particles, pair_capacity: int, *, h: float, mass: float, dx: float, rho0: float, gravity,
-                 divergence_threshold: float, kernel, pressure, surface, walls, time_step, grid):
+                 divergence_threshold: float, kernel, pressure, surface, walls, time_step, grid,
+                 water_height: float = 0.0):
         """kernel, pressure, surface, walls, time_step: those groups of the run's Numerics (Numerics.group);
         divergence_threshold: the scene's (Scene.divergence_threshold, resolved for its dimension); grid: the
-        neighbour grid (taisph.grid.CellGrid), which the multilevel preconditioner aggregates on."""
+        neighbour grid (taisph.grid.CellGrid), which the multilevel preconditioner aggregates on; water_height:
+        the water's initial vertical extent + dx (m), the scale of the pressure solve's stop rule."""
         eta_factor = kernel.eta_factor
         tol, max_iter = pressure.cg_tol, pressure.cg_max_iter
         source, relaxation = pressure.source, pressure.density_relaxation
@@ -60,6 +64,15 @@ class PressureSolver(FreeSurface, ConjugateGradient, CutOffWater):
         self.corrected = kernel.kernel_gradient == "corrected"
         self.eta2 = (eta_factor * h) ** 2
         self.tol = float(tol)
+        # Numerics.cg_stop "physical": the RMS residual each solve accepts (cg.stop_tolerance), in b's units.
+        # The pressure's residual r (1/s^2) leaves a pressure error of about rho0 (Z/pi)^2 r, the lowest mode of
+        # a water column Z deep (Z: water_height) with p = 0 on top: at most cg_pressure_tol rho0 g Z. The
+        # density correction's r is the density error it leaves, as a fraction of rho0: at most cg_density_tol.
+        physical = pressure.cg_stop == "physical"
+        g = math.sqrt(sum(c * c for c in gravity))
+        self.pressure_rms_allowed = (pressure.cg_pressure_tol * math.pi ** 2 * g / water_height
+                                     if physical and water_height > 0 else 0.0)
+        self.density_rms_allowed = float(pressure.cg_density_tol) if physical else 0.0
         self.max_iter = int(max_iter)
         self.projection = source == "projection"
         self.mixed = source == "mixed" or self.projection   # both take the divergence of u*
@@ -253,7 +266,7 @@ class PressureSolver(FreeSurface, ConjugateGradient, CutOffWater):
         self._swap_keep()
         self.pt.p.fill(0.0)
         self.density_rhs(gain)
-        return self.solve(pairs)
+        return self.solve(pairs, self.density_rms_allowed)   # b, and so r, is a fraction of the density
 
     def restore_pressure(self):
         self._swap_keep()

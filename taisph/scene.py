@@ -334,13 +334,15 @@ def _as_run(numerics: dict) -> dict:
     that reading it back, or resuming it, keeps its physics: files without `plate_contact` took the tank walls'
     contact margin at a plate, files without `plate_top_contact` held every plate face with that one margin,
     files without `speed_limit` had no speed limit (the history: docs/stability.md, plate impact), and files
-    without `surface_pressure` held the free surface at p = 0."""
+    without `surface_pressure` held the free surface at p = 0, and files without `cg_stop` stopped CG on the
+    relative residual alone."""
     numerics = resolve_aliases(numerics)   # files written before a field was renamed
     if "plate_contact" not in numerics:
         numerics["plate_contact"] = numerics.get("wall_contact", Numerics.wall_contact)
     numerics.setdefault("plate_top_contact", numerics["plate_contact"])
     numerics.setdefault("speed_limit", 0.0)
     numerics.setdefault("surface_pressure", "zero")
+    numerics.setdefault("cg_stop", "relative")
     numerics.setdefault("preset", CUSTOM_PRESET)   # files written before presets existed
     return numerics
 
@@ -356,6 +358,7 @@ NUMERICS_GROUPS = {
     "kernel": ("kernel_gradient", "h_factor", "eta_factor", "correction_cond_max"),
     "time_step": ("courant", "force_factor", "dt_max", "predictor", "position_update"),
     "pressure": ("source", "density_relaxation", "pressure_gradient", "hydrostatic_consistency", "cg_tol",
+                 "cg_stop", "cg_pressure_tol", "cg_density_tol",
                  "cg_max_iter", "cg_preconditioner", "pressure_guess", "isolated_water"),
     "surface": ("free_surface", "free_surface_ratio", "free_surface_sure_ratio", "surface_pressure",
                 "divergence_threshold"),
@@ -418,6 +421,12 @@ class Numerics:
     #                                     vertical extent + dx, stops the run with RunawayError (0: off; checked
     #                                     before each step whose dt the CFL rule chooses, as in run())
     cg_tol: float = 1e-6                # relative residual ||b - A p|| / ||b|| of the pressure solve
+    cg_stop: str = "physical"           # CG's stop rule: "physical" (the pressure solve's residual as a pressure
+    #                                     error within cg_pressure_tol rho0 g Z, the density correction's as a
+    #                                     density error within cg_density_tol rho0, or cg_tol, whichever first)
+    #                                     or "relative" (cg_tol alone; taisph's rule before 2026-12-25)
+    cg_pressure_tol: float = 1e-4       # "physical": the pressure error rho0 (Z/pi)^2 r_rms, over rho0 g Z
+    cg_density_tol: float = 1e-6        # "physical": the density correction's RMS residual, over rho0
     cg_max_iter: int = 2000             # iteration cap; a solve that reaches it raises PressureSolveError
     cg_preconditioner: str = "jacobi"   # "jacobi" (A's diagonal) or "multilevel" (taisph.multilevel: additive
     #                                     aggregation over the neighbour grid's cells and their blocks)
@@ -601,6 +610,7 @@ class Numerics:
             if not (isinstance(v, (int, float)) and 0 <= v < math.inf):
                 raise ValueError(f"Numerics.{name}={v!r} must be a finite number >= 0")
         checks = [("h_factor", 1.0, 2.5), ("courant", 1e-4, 1.0), ("force_factor", 1e-4, 1.0), ("cg_tol", 1e-14, 0.5),
+                  ("cg_pressure_tol", 1e-14, 0.1), ("cg_density_tol", 1e-14, 0.1),
                   ("free_surface_ratio", 0.5, 1.0), ("free_surface_sure_ratio", 0.0, 1.0), ("eta_factor", 1e-4, 1.0),
                   ("skin_factor", 0.0, 2.0)]
         for name, lo, hi in checks:

@@ -426,7 +426,7 @@ def gravity_mode_growth(*, dx: float = 0.08, length: float = 2.88, depth: float 
     from . import scenes
     from .simulation import Simulation
 
-    kw = dict(dict(shifting=0.0, cg_tol=1e-12), **numerics)
+    kw = dict(dict(shifting=0.0, cg_tol=1e-12, cg_stop="relative"), **numerics)
     scene = scenes.hydrostatic(dim=2, dx=dx, length=length, depth=depth, freeboard=0.3, t_end=1.0, **kw)
     sim = Simulation(scene)
     dt = sim.next_dt() if dt is None else float(dt)

@@ -96,7 +96,7 @@ class Stepper(StepParts, PassRunner, SprayRecord, StepGuards):
             ghosts=self.mirror.n_ghost if self.mirror is not None else 0, folded=folded,
             out=n_out, out_total=len(self.out["pid"]),
             anchored=iso.anchored, cut_off=iso.unknowns, graph_sweeps=iso.sweeps, cg_restarts=info.restarts,
-            cg_floor=info.floor, density_cg=density_cg,
+            cg_floor=info.floor, cg_tolerance=info.tolerance, density_cg=density_cg,
             p_max=p_big,
             elapsed_neighbour=(c1 - c0) + (c3 - c2), elapsed_operators=(c2 - c1) + (c4 - c3) + (c6 - c5),
             elapsed_pressure=c5 - c4, elapsed_step=c6 - c0)

@@ -67,7 +67,7 @@ def test_each_cut_off_body_is_anchored_every_step(tmp_path):
     run = taisph.read_run(tmp_path / "basins.h5")
     assert (run.steps["anchored"] == 2).all()
     assert (run.steps["cut_off"] > 0).all()
-    assert (run.steps["cg_residual"] <= np.maximum(sc.numerics.cg_tol, run.steps["cg_floor"])).all()
+    assert (run.steps["cg_residual"] <= np.maximum(run.steps["cg_tolerance"], run.steps["cg_floor"])).all()
     state = sim.state_by_pid()
     fluid = state["kind"] == taisph.Kind.FLUID
     p, x = state["p"][fluid], state["x"][fluid]
@@ -96,10 +96,11 @@ def test_the_graph_detection_matches_a_numpy_connected_components():
     ppe.assemble(sim.pairs, 1e-3)
     iso = ppe.find_isolated(sim.pairs, anchor=False)
     n = int(pt.rows[None])
-    start = sim.pairs.start.to_numpy()[: n + 1]
-    j = sim.pairs.j.to_numpy()[: start[n]]
-    c = ppe.coef.to_numpy()[: start[n]]
-    i = np.repeat(np.arange(n), np.diff(start))
+    start, count = sim.pairs.start.to_numpy()[:n], sim.pairs.count.to_numpy()[:n]
+    slots = np.concatenate([np.arange(a, a + c) for a, c in zip(start, count)])   # row i: start[i] + [0, count[i])
+    j = sim.pairs.j.to_numpy()[slots]
+    c = ppe.coef.to_numpy()[slots]
+    i = np.repeat(np.arange(n), count)
     unk = pt.unknown.to_numpy()[:n].astype(bool)
     parent = np.arange(n)
 
@@ -166,7 +167,7 @@ def test_a_stop_the_true_residual_does_not_confirm_restarts_cg(monkeypatch):
     sim = Simulation(small_tank(t_end=1.0))
     st = sim.step()
     assert st["cg_restarts"] == 1
-    assert st["cg_residual"] <= max(sim.scene.numerics.cg_tol, st["cg_floor"])
+    assert st["cg_residual"] <= max(st["cg_tolerance"], st["cg_floor"])
 
 
 def test_a_solve_the_true_residual_never_confirms_stops_by_name(monkeypatch):
@@ -207,8 +208,8 @@ def test_an_absurd_pressure_stops_the_run_naming_the_particle(monkeypatch, tmp_p
     naming that particle; the run file is marked and its steps hold no such pressure."""
     plain = PressureSolver.solve
 
-    def absurd(self, pairs):
-        info = plain(self, pairs)
+    def absurd(self, pairs, *args):
+        info = plain(self, pairs, *args)
         p = self.pt.p.to_numpy()
         p[7] = -2e16
         self.pt.p.from_numpy(p)

@@ -121,3 +121,54 @@ def test_f32_cg_needs_at_most_a_third_more_iterations_than_f64_at_229k_particles
         assert row["precision"] == precision
         iters[precision] = row["cg_iters_mean"]
     assert iters["f32"] <= 1.33 * iters["f64"], iters
+
+
+
+def test_cg_stops_where_its_rule_says_and_the_pressure_error_is_what_it_allows(monkeypatch):
+    """Numerics.cg_stop, each solve's answer checked in numpy against the assembled system: "relative" stops at
+    ||b - A p|| / ||b|| <= cg_tol; "physical" stops the pressure solve at an RMS residual of cg_pressure_tol
+    pi^2 g / Z (Z the water's height + dx: a pressure error of about cg_pressure_tol rho0 g Z) and the density
+    correction at one of cg_density_tol, or either at cg_tol, whichever is looser. The pressure error itself,
+    against the same system solved on to 1e-12: within 4 cg_pressure_tol rho0 g Z at every particle (measured
+    at most 3.4 times in the 3D benchmark's tank, docs/performance.md), and fewer iterations in all."""
+    from taisph.pressure import PressureSolver
+    plain = PressureSolver.solve
+    seen, holder = [], {}
+
+    def recorded(self, pairs, rms_allowed=None):
+        info = plain(self, pairs, rms_allowed)
+        A, b, p = assembled_matrix(holder["sim"])
+        error = 0.0
+        if rms_allowed is None:   # the pressure: its error against a tight solve of the same system
+            error = np.abs(p - np.linalg.solve(A, b)).max()
+        seen.append((info, self.pressure_rms_allowed if rms_allowed is None else rms_allowed, A, b, p, error))
+        return info
+    monkeypatch.setattr(PressureSolver, "solve", recorded)
+    iterations = {}
+    depth, dx, rho0, g = 0.4, 0.05, 1000.0, 9.81
+    for stop in ("relative", "physical"):
+        seen.clear()
+        sim = holder["sim"] = Simulation(scenes.hydrostatic(dim=2, dx=dx, depth=depth, length=0.4, t_end=1.0,
+                                                            cg_stop=stop))
+        num = sim.scene.numerics
+        for _ in range(4):
+            sim.step()
+        assert len(seen) == 8   # the pressure and the density correction each step (the projection)
+        z = depth   # the water's extent (its centres dx/2 inside the bed and the surface) + dx
+        for k, (info, allowed, A, b, p, error) in enumerate(seen):
+            r = b - A @ p
+            rel = np.linalg.norm(r) / np.linalg.norm(b)
+            rms = np.linalg.norm(r) / np.sqrt(len(b))
+            assert info.converged and rel == pytest.approx(info.true_residual, rel=1e-6, abs=1e-14)
+            if stop == "relative":
+                assert allowed == 0.0 and info.tolerance == num.cg_tol and rel <= num.cg_tol
+                continue
+            want = num.cg_pressure_tol * np.pi ** 2 * g / z if k % 2 == 0 else num.cg_density_tol
+            assert allowed == pytest.approx(want, rel=1e-12)
+            assert rms <= allowed * (1 + 1e-9) or rel <= num.cg_tol
+            if k % 2 == 0:
+                assert error <= 4 * num.cg_pressure_tol * rho0 * g * z
+        iterations[stop] = sum(s[0].iterations for s in seen)
+        if stop == "physical":
+            assert any(s[0].tolerance > num.cg_tol for s in seen)
+    assert iterations["physical"] < iterations["relative"]

@@ -43,11 +43,14 @@ def test_paper_sensor_estimate_reads_the_bed_pressure(still):
 
 
 def test_bed_force_equals_the_water_weight(still):
-    _, run = still
+    """The bed carries the water's weight, and no sideways force: the tank is symmetric, so what it reads
+    sideways is the antisymmetric part of the pressure's error, which the stop rule bounds by cg_pressure_tol
+    rho0 g Z (measured 1.5e-6 of the weight with it, 1e-8 with cg_stop = "relative")."""
+    sim, run = still
     late = run.t > 0.25
     weight = RHO_G * 0.8 * 0.8  # N per metre of width
     assert np.abs(-run.forces["bed_force_z"][late] / weight - 1).max() < 0.01
-    assert np.abs(run.forces["bed_force_x"][late]).max() < 1e-6 * weight  # the tank is symmetric
+    assert np.abs(run.forces["bed_force_x"][late]).max() < sim.scene.numerics.cg_pressure_tol * weight
 
 
 def test_wave_gauge_reads_still_water_and_ignores_a_droplet_above_it(backend):

@@ -176,7 +176,7 @@ def test_water_cut_off_from_the_air_is_anchored_when_asked(tmp_path):
     sim = Simulation(sc)
     sim.run(out=tmp_path / "lid.h5", max_steps=5)
     run = taisph.read_run(tmp_path / "lid.h5")
-    assert (run.steps["anchored"] == 1).all() and (run.steps["cg_residual"] <= np.maximum(sc.numerics.cg_tol, run.steps["cg_floor"])).all()
+    assert (run.steps["anchored"] == 1).all() and (run.steps["cg_residual"] <= np.maximum(run.steps["cg_tolerance"], run.steps["cg_floor"])).all()
     p = sim.state_by_pid()["p"]
     assert np.isfinite(p).all() and p.max() > 0.5 * 1000 * 9.81 * 0.6  # a hydrostatic column below the anchor
 

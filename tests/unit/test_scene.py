@@ -106,17 +106,18 @@ def test_a_scene_from_another_version_gives_a_clear_error():
 
 def test_a_scene_written_before_a_numerics_field_existed_keeps_its_runs_physics():
     """Fields added since: plate_contact (before it a plate took wall_contact's margin), plate_top_contact
-    (before it plate_contact held every plate face), speed_limit (no guard) and surface_pressure (p = 0 at the
-    free surface) read back as the run had them, not as today's defaults; a scene written today reads back
+    (before it plate_contact held every plate face), speed_limit (no guard), surface_pressure (p = 0 at the
+    free surface) and cg_stop (the relative residual alone) read back as the run had them, not as today's defaults; a scene written today reads back
     unchanged."""
     import json
     d = json.loads(scenes.hydrostatic(dx=0.1).to_json())
     today = Scene.from_dict(d).numerics
     assert today == scenes.hydrostatic(dx=0.1).numerics
-    for name in ("plate_contact", "plate_top_contact", "speed_limit", "surface_pressure"):
+    for name in ("plate_contact", "plate_top_contact", "speed_limit", "surface_pressure", "cg_stop"):
         del d["numerics"][name]
     old = Scene.from_dict(d).numerics
     assert (old.plate_contact, old.plate_top_contact, old.speed_limit) == (today.wall_contact, today.wall_contact, 0.0)
+    assert today.cg_stop == "physical" and old.cg_stop == "relative"   # CG stopped on cg_tol alone then
     plate = json.loads(scenes.plate_impact(dim=2, dx=0.1).to_json())
     assert Scene.from_dict(plate).numerics.surface_pressure == "half_spacing"   # the projection's plate setting
     del plate["numerics"]["surface_pressure"]
