@@ -233,6 +233,7 @@ def run_case(n_target: int, steps: int, warmup: int = 2, preconditioner: str = "
         case_rss_mb=resident_mb() - rss0,   # what this case added to the process (the runtime excluded)
         field_bytes_per_particle=memory_breakdown(sim),
         arch=backend.arch, precision=backend.precision, **counter.figures(1),
+        list_builds={"candidates": dict(sim.candidates.builds), "pairs": dict(sim.pairs.builds)},
     )
 
 
@@ -270,7 +271,10 @@ def main(sizes=(50_000, 231_000), steps: int = 10, as_json: bool = False,
                   f"  kernel launches {r['launches_per_step']:.0f} and host reads {r['host_reads_per_step']:.0f} a step "
                   f"({r['launches_per_step_outside_cg']:.0f} and {r['host_reads_per_step_outside_cg']:.0f} outside "
                   f"CG); a CG iteration {r['launches_per_cg_iteration']:.2f} launches, "
-                  f"{r['host_reads_per_cg_iteration']:.2f} host reads", flush=True)
+                  f"{r['host_reads_per_cg_iteration']:.2f} host reads\n"
+                  f"  list builds (one pass / outgrown rows moved / counted first): "
+                  + "; ".join(f"{k} " + "/".join(str(v) for v in b.values()) for k, b in r["list_builds"].items()),
+                  flush=True)
     return out
 
 

@@ -3,8 +3,13 @@
 The binning counts particles per cell with atomics, scans the counts (our own two-level scan: Taichi's
 PrefixSumExecutor refuses the CPU) and scatters particle indices into cell order. On the CPU the scatter is
 serial, so the in-cell order, and with it every sum, is reproducible bit for bit.
-A `PairList` stores, per particle, the indices of its neighbours within a radius (CSR: start[i]..start[i+1]),
-built once per step and reused by every operator pass and every CG iteration.
+A `PairList` stores, per particle, the indices of its neighbours within a radius (row i: j[start[i]] ..
+j[start[i] + count[i] - 1]), built once per step and reused by every operator pass and every CG iteration.
+A build is one pass where it can be: each row is given room for its particle's count at the last build plus
+ROW_SLACK, and written with the walk that also counts it; a row that outgrew its room is moved to the end of
+the list and walked again (a repair pass over those rows only). Only at the first build, or where the rooms
+and the moved rows would not fit the capacity, are the rows counted first and then written, exactly. The
+order within a row is the walk's either way, so every sum over the list is the same bit for bit.
 """
 
 import math
@@ -16,6 +21,11 @@ from .backend import ensure_init
 from .errors import PairCapacityError, ParticleEscapeError
 
 SCAN_BLOCK = 256
+# A padded build's room per row: the particle's count at the last build, plus this fraction of it, plus
+# ROW_SLACK_MIN (a row that outgrows it is moved to the end of the list and walked again)
+ROW_SLACK = 0.0625
+ROW_SLACK_MIN = 1
+BIG_ROW = 2 ** 30
 
 
 def _absent(data) -> bool:
@@ -206,7 +216,8 @@ class CellGrid:
 
 @ti.data_oriented
 class PairList:
-    """CSR neighbour list: the neighbours j != i of particle i are j[start[i]] .. j[start[i + 1] - 1]."""
+    """Neighbour list: the neighbours j != i of particle i are j[start[i]] .. j[start[i] + count[i] - 1], rows
+    in particle order with room between them after a padded build (see the module docstring)."""
 
     def __init__(self, particles, pair_capacity: int, scan: Scan, name: str = "pairs"):
         self.pt = particles
@@ -215,9 +226,17 @@ class PairList:
         cap = particles.capacity
         self.count = ti.field(ti.i32, shape=cap + 1)
         self.start = ti.field(ti.i32, shape=cap + 1)
+        self.room = ti.field(ti.i32, shape=cap + 1)      # a padded build's slots per row
+        self.last = ti.field(ti.i32, shape=cap)          # each particle's count at the last build, by pid
+        self.outgrown = ti.field(ti.i32, shape=())       # rows whose count outgrew their room (padded build)
+        self.tail = ti.field(ti.i32, shape=())           # the first free slot after the rows (repair pass)
+        self.total = ti.field(ti.i64, shape=())          # the pairs a build found
         self.j = ti.field(ti.i32, shape=self.pair_capacity)
         self.scan = scan
         self.n_pairs = 0
+        # one pass; one pass and the outgrown rows walked again; counted first (the first build, or no room)
+        self.builds = {"padded": 0, "repaired": 0, "exact": 0}
+        self._primed = False
 
     def _finish(self, step: int, time: float):
         n = int(self.pt.rows[None])
@@ -241,7 +260,7 @@ class PairList:
         coefficients live): the one pair loop of every operator, the assembly, the matvec, the probes and the
         preconditioner. ctx is the caller's local ti.Struct, passed by reference; a field that the task reads
         comes as `data` and is passed on, task(i, j, k, ctx, data)."""
-        for k in range(self.start[i], self.start[i + 1]):
+        for k in range(self.start[i], self.start[i] + self.count[i]):
             if ti.static(_absent(data)):
                 task(i, self.j[k], k, ctx)
             else:
@@ -252,37 +271,115 @@ class PairList:
         if radius > grid.cell_size * (1 + 1e-12):
             raise ValueError(f"radius {radius} exceeds the cell size {grid.cell_size}")
         r2 = radius * radius
-        self._cells_pass(grid, r2, 0)
-        self._finish(step, time)
-        self._cells_pass(grid, r2, 1)
+        if not self._padded(lambda mode: self._cells_pass(grid, r2, mode)):
+            self._cells_pass(grid, r2, 0)
+            self._finish(step, time)
+            self._cells_pass(grid, r2, 1)
 
     def build_from(self, other: "PairList", radius: float, step: int = 0, time: float = 0.0):
         """The pairs of `other` that are closer than `radius` at the current positions."""
         r2 = radius * radius
-        self._filter_pass(other, r2, 0)
-        self._finish(step, time)
-        self._filter_pass(other, r2, 1)
+        if not self._padded(lambda mode: self._filter_pass(other, r2, mode)):
+            self._filter_pass(other, r2, 0)
+            self._finish(step, time)
+            self._filter_pass(other, r2, 1)
+
+    def _padded(self, walk_pass) -> bool:
+        """The one-pass build: room per row from the last build's counts, then walk_pass(2), which writes and
+        counts each row, and where a row outgrew its room walk_pass(3), which moves those rows to the end and
+        writes them again. False (nothing to keep) at the first build, or where the rooms or the moved rows
+        exceed the capacity: the caller then counts first and writes exactly."""
+        n = int(self.pt.rows[None])
+        if self._primed:
+            slots = self.scan(self.room, self.start, n) if self._reserve(ROW_SLACK, ROW_SLACK_MIN) else -1
+            if 0 <= slots <= self.pair_capacity:
+                walk_pass(2)
+                fits, kind = True, "padded"
+                if int(self.outgrown[None]) > 0:
+                    self.tail[None] = slots
+                    self.outgrown[None] = 0
+                    walk_pass(3)
+                    fits, kind = int(self.outgrown[None]) == 0, "repaired"
+                if fits:
+                    self.n_pairs = int(self.total[None])
+                    self.builds[kind] += 1
+                    return True
+        self._primed = True
+        self.builds["exact"] += 1
+        return False
+
+    @ti.kernel
+    def _reserve(self, slack: float, slack_min: ti.i32) -> ti.i32:
+        """room[i] = the last count of particle i (by pid) with slack; returns 0 where a row has no last count
+        (a pid outside the table), so that the build counts exactly."""
+        known = 1
+        self.outgrown[None] = 0
+        self.total[None] = 0
+        for i in range(self.pt.rows[None]):
+            q = self.pt.pid[i]
+            r = 0
+            if 0 <= q < self.last.shape[0]:
+                c = self.last[q]
+                r = c + ti.cast(ti.ceil(slack * c), ti.i32) + slack_min
+            else:
+                known = 0
+            self.room[i] = r
+        return known
+
+    @ti.func
+    def _row_done(self, i, k, write):
+        """After row i's walk (k pairs): its count, and the particle's count for the next build's room; in the
+        padded mode (write 2) whether it fitted its room, and the total."""
+        if write == 0 or write == 2:
+            self.count[i] = k
+            q = self.pt.pid[i]
+            if 0 <= q < self.last.shape[0]:
+                self.last[q] = k
+        if write == 2:
+            if k > self.room[i]:
+                ti.atomic_add(self.outgrown[None], 1)
+            ti.atomic_add(self.total[None], ti.cast(k, ti.i64))
 
     @ti.func
     def _take(self, jj, ctx: ti.template()):
-        """Count pair (i, jj) if closer than sqrt(ctx.r2), storing jj in slot ctx.base + ctx.k on the writing
-        pass."""
+        """Count pair (i, jj) if closer than sqrt(ctx.r2), storing jj in slot ctx.base + ctx.k on a writing
+        pass (write 1: exact; write 2: padded, within the row's room ctx.limit)."""
         d = ctx.xi - self.pt.x[jj]
         if d.dot(d) < ctx.r2:
-            if ctx.write:
+            if ctx.write != 0 and ctx.k < ctx.limit:
                 self.j[ctx.base + ctx.k] = jj
             ctx.k += 1
+
+    @ti.func
+    def _row_start(self, i, write):
+        """Whether row i is walked in a pass of mode `write` (0: count only; 1: exact; 2: padded; 3: the
+        outgrown rows of a padded pass, each moved to the end of the list), its first slot and its room."""
+        go = True
+        base = 0
+        limit = BIG_ROW
+        if write == 3:
+            go = self.count[i] > self.room[i]
+            if go:
+                base = ti.atomic_add(self.tail[None], self.count[i])
+                if base + self.count[i] > self.pair_capacity:
+                    ti.atomic_add(self.outgrown[None], 1)   # no room at the end: the build goes exact
+                    go = False
+                else:
+                    self.start[i] = base
+        elif write != 0:
+            base = self.start[i]
+        if write == 2:
+            limit = self.room[i]
+        return go, base, limit
 
     @ti.kernel
     def _cells_pass(self, grid: ti.template(), r2: float, write: ti.i32):
         for i in range(self.pt.rows[None]):
-            base = 0
-            if write:
-                base = self.start[i]
-            ctx = ti.Struct(xi=self.pt.x[i], r2=r2, write=write, base=base, k=0)
-            grid.walk(ctx.xi, i, self._take_near, ctx)
-            if not write:
-                self.count[i] = ctx.k
+            go, base, limit = self._row_start(i, write)
+            if go:
+                ctx = ti.Struct(xi=self.pt.x[i], r2=r2, write=write, base=base, limit=limit, k=0)
+                grid.walk(ctx.xi, i, self._take_near, ctx)
+                self._row_done(i, ctx.k, write)
 
     @ti.func
     def _take_pair(self, i, jj, s, ctx: ti.template()):
@@ -296,23 +393,20 @@ class PairList:
     @ti.kernel
     def _filter_pass(self, other: ti.template(), r2: float, write: ti.i32):
         for i in range(self.pt.rows[None]):
-            xi = self.pt.x[i]
-            k = 0
-            base = 0
-            if write:
-                base = self.start[i]
-            ctx = ti.Struct(xi=xi, r2=r2, write=write, base=base, k=k)
-            other.walk(i, self._take_pair, ctx)
-            if not write:
-                self.count[i] = ctx.k
+            go, base, limit = self._row_start(i, write)
+            if go:
+                ctx = ti.Struct(xi=self.pt.x[i], r2=r2, write=write, base=base, limit=limit, k=0)
+                other.walk(i, self._take_pair, ctx)
+                self._row_done(i, ctx.k, write)
 
     def to_sets(self) -> list[set]:
         """The list as Python sets of original particle ids, keyed by original id (for tests)."""
         n = int(self.pt.rows[None])
-        start = self.start.to_numpy()[: n + 1]
-        j = self.j.to_numpy()[: start[n]]
+        start = self.start.to_numpy()[:n]
+        count = self.count.to_numpy()[:n]
+        j = self.j.to_numpy()
         pid = self.pt.pid.to_numpy()[:n]
         out = [set() for _ in range(n)]
         for i in range(n):
-            out[pid[i]] = set(pid[j[start[i]:start[i + 1]]].tolist())
+            out[pid[i]] = set(pid[j[start[i]:start[i] + count[i]]].tolist())
         return out

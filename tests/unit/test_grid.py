@@ -112,3 +112,39 @@ def test_the_direct_neighbour_list_gives_the_verlet_list_run_bit_for_bit(dim, st
     _, x_v, _ = run(1, preset="density_source")
     _, x_d, _ = run(1, preset="density_source", neighbour_list="direct")
     assert 0 < np.abs(x_v - x_d).max() < 1e-3 * sim_v.scene.dx
+
+
+def test_a_padded_build_gives_the_exact_build_pair_for_pair_and_rows_that_outgrow_their_room_are_moved():
+    """After the first build, a list is written in one pass into rows sized from each particle's last count
+    (grid.ROW_SLACK): the same pairs, in the same order, as counting first. Rows that outgrow their room are
+    moved to the end and walked again; where the rooms would not fit the capacity the build counts first.
+    All three give the same rows."""
+    from taisph.simulation import Simulation
+
+    def rows(pl):
+        n = int(pl.pt.rows[None])
+        start, count, j = pl.start.to_numpy()[:n], pl.count.to_numpy()[:n], pl.j.to_numpy()
+        return [j[a:a + c].tolist() for a, c in zip(start, count)]
+
+    sim = Simulation(scenes.dam_break(dim=2, dx=0.146 / 10))
+    for _ in range(5):
+        sim.step()
+    for pl in (sim.candidates, sim.pairs):
+        assert pl.builds["exact"] == 1 and pl.builds["padded"] + pl.builds["repaired"] >= 4
+    radius = SUPPORT * sim.h
+    pl = sim.pairs
+    pl.build_from(sim.candidates, radius)            # at the positions the step ended at
+    padded = rows(pl)
+    assert sum(map(len, padded)) == pl.n_pairs
+    pl.build_from(sim.candidates, radius)            # padded again, from the same positions
+    assert rows(pl) == padded and pl.builds["padded"] >= 1
+    before = dict(pl.builds)
+    pl.last.fill(0)                                  # every row outgrows its room of ROW_SLACK_MIN: moved
+    pl.build_from(sim.candidates, radius)
+    assert pl.builds["repaired"] == before["repaired"] + 1 and rows(pl) == padded
+    pl.last.fill(10 ** 6)                            # rooms beyond the capacity: counted first
+    pl.build_from(sim.candidates, radius)
+    assert pl.builds["exact"] == before["exact"] + 1 and rows(pl) == padded
+    n = int(sim.particles.rows[None])
+    assert np.array_equal(pl.start.to_numpy()[1:n], np.cumsum(pl.count.to_numpy()[:n - 1]))
+    assert pl.n_pairs == sum(map(len, padded))

@@ -159,3 +159,27 @@ def test_bench_profile_lists_the_step_kernels_on_stderr_and_keeps_stdout_json():
     per_step = rows[0]["cg_iters_mean"] + rows[0]["density_cg_mean"]   # the pressure and the density solves
     assert launches == round(2 * per_step) > 0, (launches, rows[0]["cg_iters_mean"], rows[0]["density_cg_mean"])
     assert "kernel profile" not in res.stdout
+
+
+def test_the_launch_counter_counts_a_steps_launches_and_host_reads_and_a_cg_iterations_apart():
+    """bench.LaunchCounter over one step of a small tank: the CG's iterations are those the step reports (both
+    solves of the projection), each with the loop's 3 launches (matvec, update, direction) and 3 host reads
+    (two returned dot products and the residual norm); the rest of the step is counted apart, and the class's
+    methods are back once it exits."""
+    from taisph.bench import LaunchCounter
+    from taisph.cg import ConjugateGradient
+    from taisph.simulation import Simulation
+    from util import small_tank
+    sim = Simulation(small_tank(t_end=1.0))
+    sim.step()
+    with LaunchCounter(sim.ppe) as c:
+        st = sim.step()
+    f = c.figures(1)
+    assert c.cg_iterations == st["cg_iters"] + st["density_cg"] > 0
+    assert f["launches_per_cg_iteration"] == 3 and f["host_reads_per_cg_iteration"] == 3
+    assert f["launches_per_step_outside_cg"] > 10 and f["host_reads_per_step_outside_cg"] > 0
+    assert f["launches_per_step"] == f["launches_per_step_outside_cg"] + 3 * c.cg_iterations
+    assert "_iterate" not in vars(sim.ppe) and sim.ppe._iterate.__func__ is ConjugateGradient._iterate
+    with LaunchCounter(sim.ppe) as again:
+        sim.step()
+    assert again.launches > 0 and c.launches == f["launches_per_step"]   # the first counter stopped counting
