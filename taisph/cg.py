@@ -6,6 +6,7 @@ preconditioner and f64 dot products, the stop confirmed by the true residual in 
 import math
 from dataclasses import dataclass
 
+import numpy as np
 import taichi as ti
 
 @dataclass
@@ -45,7 +46,136 @@ def stop_tolerance(tol: float, rms_allowed: float, bnorm: float, n_unknown: int)
     return tol
 
 
-class ConjugateGradient:
+# The Jacobi CG's iterations on the device (DeviceLoop): one launch an iteration, the host reading the loop's
+# state once every DEVICE_CHECK_EVERY launches (an iteration after the stop is a launch that does nothing).
+DEVICE_CHECK_EVERY = 4
+# DeviceLoop's state, a small f64 field: its slots, and the reasons it stops for
+S_RZ, S_RNORM, S_IT, S_REASON, S_BEST, S_WBEST, S_WSTART = range(7)
+REASONS = {1: "converged", 2: "breakdown", 3: "stagnation", 4: "iteration cap"}
+
+
+@ti.data_oriented
+class DeviceLoop:
+    """The Jacobi-preconditioned CG loop of ConjugateGradient._iterate, each iteration one kernel launch with
+    alpha, beta, the residual norm, the stop tests and the stagnation window kept in a device field (`state`),
+    so that the host launches and reads nothing per iteration but checks the state every DEVICE_CHECK_EVERY
+    launches. The same arithmetic as the host loop, operation for operation (alpha and beta rounded to the
+    working precision as a kernel argument would be), so the iterates are the same bit for bit."""
+
+    def _iterate_on_device(self, pairs, rz: float, rnorm: float, target: float, it: int):
+        st = self.state
+        st.from_numpy(np.array([rz, rnorm, it, 0.0, rnorm, rnorm, it], np.float64))
+        while True:
+            for _ in range(DEVICE_CHECK_EVERY):
+                self._device_iteration(pairs, target, self.max_iter, STAGNATION_FACTOR, STAGNATION_WINDOW)
+            s = st.to_numpy()   # the one host read of DEVICE_CHECK_EVERY iterations
+            if s[S_REASON] != 0:
+                return float(s[S_RNORM]), float(s[S_RZ]), int(s[S_IT]), REASONS[int(s[S_REASON])]
+
+    @ti.kernel
+    def _device_iteration(self, pairs: ti.template(), target: ti.f64, max_iter: ti.i32, factor: ti.f64,
+                          window: ti.i32):
+        """One iteration of the host loop's (its sums as _matvec_dot's and _update's), or nothing once the
+        state holds a reason to stop."""
+        if self.state[S_REASON] == 0:   # the tests at the head of the host loop
+            if not self.state[S_RNORM] > target:
+                self.state[S_REASON] = 1
+            elif self.state[S_IT] >= max_iter:
+                self.state[S_REASON] = 4
+        go = self.state[S_REASON] == 0
+        dad = ti.f64(0.0)
+        for i in range(self.pt.rows[None]):   # A d and d.Ad
+            if go:
+                a = self.apply_row(pairs, self.d, i)
+                self.ad[i] = a
+                dad += ti.f64(self.d[i] * a)
+        if go and not dad > 0.0:
+            self.state[S_REASON] = 2
+            go = False
+        alpha_ = ti.cast(self.state[S_RZ] / dad, float) if go else ti.cast(0.0, float)
+        rz = ti.f64(0.0)
+        rr = ti.f64(0.0)
+        for i in range(self.pt.rows[None]):   # _update's
+            if go and self.pt.unknown[i]:
+                self.pt.p[i] += alpha_ * self.d[i]
+                ri = self.r[i] - alpha_ * self.ad[i]
+                self.r[i] = ri
+                zi = ri / self.diag[i]
+                self.z[i] = zi
+                rz += ti.f64(ri * zi)
+                rr += ti.f64(ri * ri)
+        beta = ti.cast(0.0, float)
+        if go:
+            self.state[S_RNORM] = ti.sqrt(ti.max(rr, 0.0))
+            if self.state[S_RZ] != 0:
+                beta = ti.cast(rz / self.state[S_RZ], float)
+        for i in range(self.pt.rows[None]):   # _direction's
+            if go:
+                self.d[i] = self.z[i] + beta * self.d[i]
+        if go:   # the tests at the foot of the host loop
+            self.state[S_RZ] = rz
+            self.state[S_IT] += 1
+            rn = self.state[S_RNORM]
+            if not (rn == rn and ti.abs(rn) < 1e300):
+                self.state[S_REASON] = 2
+            else:
+                self.state[S_BEST] = ti.min(self.state[S_BEST], rn)
+                if self.state[S_BEST] < factor * self.state[S_WBEST]:
+                    self.state[S_WBEST] = self.state[S_BEST]
+                    self.state[S_WSTART] = self.state[S_IT]
+                elif self.state[S_IT] - self.state[S_WSTART] >= window:
+                    self.state[S_REASON] = 3
+
+
+@ti.data_oriented
+class SolveChecks:
+    """The largest value of a field over the particles or the unknowns, and where: what the checks of a solve's
+    answer (StepGuards) and its errors report."""
+
+    @ti.func
+    def magnitude(self, f: ti.template(), i, unknowns: ti.template()):
+        """|f_i| with NaN and infinity read as the largest float; -1 where `unknowns` and i is no unknown."""
+        v = ti.abs(f[i])
+        if v != v or v > 3e38:
+            v = 3e38
+        if ti.static(unknowns):
+            if self.pt.unknown[i] == 0:
+                v = -1.0
+        return v
+
+    @ti.kernel
+    def _abs_max(self, f: ti.template(), unknowns: ti.template()) -> float:
+        big = -1.0
+        for i in range(self.pt.rows[None]):
+            ti.atomic_max(big, self.magnitude(f, i, unknowns))
+        return big
+
+    @ti.kernel
+    def _abs_argmax(self, f: ti.template(), big: float, unknowns: ti.template()) -> ti.i32:
+        at = -1
+        for i in range(self.pt.rows[None]):
+            v = self.magnitude(f, i, unknowns)
+            if v >= 0.0 and v >= big:
+                ti.atomic_max(at, i)
+        return at
+
+    def largest(self, f, unknowns: bool = False) -> tuple[float, int]:
+        """(max |f_i| over the scene's particles, or over the unknowns only, and the storage index where it is;
+        NaN and infinity read as inf; (-1, -1) where there are none)."""
+        big = float(self._abs_max(f, unknowns))
+        return (math.inf if big >= 2.9e38 else big), int(self._abs_argmax(f, big, unknowns))
+
+    def largest_pressure(self) -> tuple[float, int]:
+        """(max |p| over the scene's particles, its storage index); NaN or infinity reads as inf."""
+        return self.largest(self.pt.p)
+
+    def worst_row(self) -> int:
+        """Storage index of the unknown with the largest residual |r_i| after a solve (-1 if none): where a
+        failed solve went wrong."""
+        return self.largest(self.r, unknowns=True)[1]
+
+
+class ConjugateGradient(DeviceLoop, SolveChecks):
     @ti.func
     def apply_row(self, pairs: ti.template(), x: ti.template(), i):
         out = 0.0
@@ -182,8 +312,11 @@ class ConjugateGradient:
 
     def _iterate(self, pairs, rz: float, rnorm: float, target: float, it: int):
         """CG iterations from the current r, z, d until the recurrence's residual norm reaches `target` or a
-        stop rule fires; returns (residual norm, r.z, iterations so far, reason)."""
+        stop rule fires; returns (residual norm, r.z, iterations so far, reason). With Jacobi the loop runs on
+        the device (DeviceLoop), the same iterations bit for bit; a registered preconditioner's from here."""
         ml = self.preconditioner
+        if ml is None and self.device_loop:
+            return self._iterate_on_device(pairs, rz, rnorm, target, it)
         reason = "converged"
         window_best, window_start, best = rnorm, it, rnorm
         while rnorm > target:
@@ -262,45 +395,3 @@ class ConjugateGradient:
             self.d[i] = zi
             rz += ti.f64(self.r[i] * zi)
         return rz
-
-    @ti.func
-    def magnitude(self, f: ti.template(), i, unknowns: ti.template()):
-        """|f_i| with NaN and infinity read as the largest float; -1 where `unknowns` and i is no unknown."""
-        v = ti.abs(f[i])
-        if v != v or v > 3e38:
-            v = 3e38
-        if ti.static(unknowns):
-            if self.pt.unknown[i] == 0:
-                v = -1.0
-        return v
-
-    @ti.kernel
-    def _abs_max(self, f: ti.template(), unknowns: ti.template()) -> float:
-        big = -1.0
-        for i in range(self.pt.rows[None]):
-            ti.atomic_max(big, self.magnitude(f, i, unknowns))
-        return big
-
-    @ti.kernel
-    def _abs_argmax(self, f: ti.template(), big: float, unknowns: ti.template()) -> ti.i32:
-        at = -1
-        for i in range(self.pt.rows[None]):
-            v = self.magnitude(f, i, unknowns)
-            if v >= 0.0 and v >= big:
-                ti.atomic_max(at, i)
-        return at
-
-    def largest(self, f, unknowns: bool = False) -> tuple[float, int]:
-        """(max |f_i| over the scene's particles, or over the unknowns only, and the storage index where it is;
-        NaN and infinity read as inf; (-1, -1) where there are none)."""
-        big = float(self._abs_max(f, unknowns))
-        return (math.inf if big >= 2.9e38 else big), int(self._abs_argmax(f, big, unknowns))
-
-    def largest_pressure(self) -> tuple[float, int]:
-        """(max |p| over the scene's particles, its storage index); NaN or infinity reads as inf."""
-        return self.largest(self.pt.p)
-
-    def worst_row(self) -> int:
-        """Storage index of the unknown with the largest residual |r_i| after a solve (-1 if none): where a
-        failed solve went wrong."""
-        return self.largest(self.r, unknowns=True)[1]

@@ -108,6 +108,8 @@ class PressureSolver(FreeSurface, ConjugateGradient, CutOffWater):
         self.ad = ti.field(float, shape=cap)
         # CG's dot products are summed in f64 at either precision: an f32 sum over 10^5 terms carries a
         # relative error near the 1e-6 tolerance and stalls the solve (docs/performance.md)
+        self.state = ti.field(ti.f64, shape=7)   # DeviceLoop's (taisph.cg)
+        self.device_loop = True                   # Jacobi CG's iterations on the device (False: from Python)
         self.dot2 = ti.field(ti.f64, shape=())
         self.rr0 = ti.field(ti.f64, shape=())
         self.count = ti.field(ti.i32, shape=())

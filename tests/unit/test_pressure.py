@@ -48,9 +48,11 @@ def test_a_solve_that_cannot_converge_raises_with_step_and_residual():
 @pytest.mark.slow  # three Simulations; the sweep's 'cold start' and 'extrapolated' rows measure the same
 def test_every_initial_guess_reaches_the_same_pressure_and_warm_starts_need_fewer_iterations():
     """Numerics.pressure_guess changes where CG starts, not what it converges to: 40 steps of still water from
-    each guess end within a few times the CG tolerance of each other, and starting from p^n (the default)
-    takes fewer iterations than starting from zero (920 against 989 over these first 40 steps, while the
-    pressure still settles; 48 against 93 per step over 2 s at dx = 0.02 m, docs/performance.md)."""
+    each guess end within a few times the CG tolerance of each other (the stop rule's pressure tolerance,
+    cg_pressure_tol rho0 g Z, which each solve meets to within about 3.4 times at its worst particle: measured
+    1.4 times between two guesses here), and starting from p^n (the default) takes fewer iterations than
+    starting from zero (920 against 989 over these first 40 steps under the relative rule, while the pressure
+    still settles; 48 against 93 per step over 2 s at dx = 0.02 m, docs/performance.md)."""
     p, iters = {}, {}
     for guess in ("previous", "extrapolated", "zero"):
         sim = Simulation(scenes.hydrostatic(dim=2, dx=0.08, t_end=1.0, pressure_guess=guess))
@@ -58,7 +60,7 @@ def test_every_initial_guess_reaches_the_same_pressure_and_warm_starts_need_fewe
         p[guess] = sim.particles.get_by_pid("p")
     scale = 1000.0 * 9.81 * 0.8
     for guess in ("extrapolated", "zero"):
-        assert np.abs(p[guess] - p["previous"]).max() < 1e-4 * scale
+        assert np.abs(p[guess] - p["previous"]).max() < 3 * sim.scene.numerics.cg_pressure_tol * scale
     assert iters["previous"] < iters["zero"]
 
 
@@ -172,3 +174,18 @@ def test_cg_stops_where_its_rule_says_and_the_pressure_error_is_what_it_allows(m
         if stop == "physical":
             assert any(s[0].tolerance > num.cg_tol for s in seen)
     assert iterations["physical"] < iterations["relative"]
+
+
+def test_the_device_loop_gives_the_host_loops_iterations_bit_for_bit():
+    """cg.DeviceLoop (Jacobi CG's iterations on the device, the default) against the host loop of
+    ConjugateGradient._iterate: 8 steps of a dam break, the same iterations, positions, velocities and
+    pressures bit for bit."""
+    out = {}
+    for device in (False, True):
+        sim = Simulation(scenes.dam_break(dim=2, dx=0.146 / 10))
+        sim.ppe.device_loop = device
+        iters = [(st["cg_iters"], st["density_cg"]) for st in (sim.step() for _ in range(8))]
+        out[device] = iters, sim.state_by_pid()
+    assert out[True][0] == out[False][0] and sum(a + b for a, b in out[True][0]) > 0
+    for k in ("x", "v", "p"):
+        assert np.array_equal(out[True][1][k], out[False][1][k]), k

@@ -163,15 +163,18 @@ def test_bench_profile_lists_the_step_kernels_on_stderr_and_keeps_stdout_json():
 
 def test_the_launch_counter_counts_a_steps_launches_and_host_reads_and_a_cg_iterations_apart():
     """bench.LaunchCounter over one step of a small tank: the CG's iterations are those the step reports (both
-    solves of the projection), each with the loop's 3 launches (matvec, update, direction) and 3 host reads
-    (two returned dot products and the residual norm); the rest of the step is counted apart, and the class's
-    methods are back once it exits."""
+    solves of the projection). From the host (PressureSolver.device_loop False) each iteration is the loop's 3
+    launches (matvec, update, direction) and 3 host reads (two returned dot products and the residual norm);
+    on the device (the default, cg.DeviceLoop) one launch an iteration and one read every DEVICE_CHECK_EVERY,
+    with at most a few launches and reads a solve besides. The rest of the step is counted apart, and the
+    class's methods are back once the counter exits."""
     from taisph.bench import LaunchCounter
-    from taisph.cg import ConjugateGradient
+    from taisph.cg import DEVICE_CHECK_EVERY, ConjugateGradient
     from taisph.simulation import Simulation
     from util import small_tank
     sim = Simulation(small_tank(t_end=1.0))
     sim.step()
+    sim.ppe.device_loop = False
     with LaunchCounter(sim.ppe) as c:
         st = sim.step()
     f = c.figures(1)
@@ -180,6 +183,12 @@ def test_the_launch_counter_counts_a_steps_launches_and_host_reads_and_a_cg_iter
     assert f["launches_per_step_outside_cg"] > 10 and f["host_reads_per_step_outside_cg"] > 0
     assert f["launches_per_step"] == f["launches_per_step_outside_cg"] + 3 * c.cg_iterations
     assert "_iterate" not in vars(sim.ppe) and sim.ppe._iterate.__func__ is ConjugateGradient._iterate
-    with LaunchCounter(sim.ppe) as again:
-        sim.step()
-    assert again.launches > 0 and c.launches == f["launches_per_step"]   # the first counter stopped counting
+    sim.ppe.device_loop = True
+    with LaunchCounter(sim.ppe) as d:
+        st = sim.step()
+    solves, k = 2, DEVICE_CHECK_EVERY
+    assert d.cg_iterations == st["cg_iters"] + st["density_cg"] > 0
+    assert d.cg_iterations <= d.cg_launches <= d.cg_iterations + solves * (2 * k + 2)
+    assert d.cg_reads <= d.cg_iterations / k + 2 * solves
+    assert d.launches - d.cg_launches == c.launches - c.cg_launches   # the rest of the step is the same
+    assert c.launches == f["launches_per_step"]   # the first counter stopped counting when it exited
