@@ -201,15 +201,16 @@ def run_case(n_target: int, steps: int, warmup: int = 2, preconditioner: str = "
     wall = sum(r["elapsed_step"] for r in rows)
     ppe = sim.ppe
     k = 10
-    t0 = time.perf_counter()
     ml = ppe.preconditioner
-    for _ in range(k):
-        ppe._matvec_dot(sim.pairs)
-        ppe._update(0.0)
-        if ml is not None:
-            ml.apply(ppe.r, ppe.z)
-        ppe._direction(0.0)
-    ti.sync()
+    for timed in (False, True):   # once untimed: the host loop's kernels compile where the device loop ran
+        t0 = time.perf_counter()
+        for _ in range(k if timed else 1):
+            ppe._matvec_dot(sim.pairs)
+            ppe._update(0.0)
+            if ml is not None:
+                ml.apply(ppe.r, ppe.z)
+            ppe._direction(0.0)
+        ti.sync()
     t_iter = (time.perf_counter() - t0) / k
     fb = FLOAT_BYTES[backend.precision]
     nbytes = cg_iteration_bytes(sim.n, sim.pairs.n_pairs, fb)

@@ -84,11 +84,13 @@ class DeviceLoop:
                 self.state[S_REASON] = 4
         go = self.state[S_REASON] == 0
         dad = ti.f64(0.0)
-        for i in range(self.pt.rows[None]):   # A d and d.Ad
+        for i in range(self.pt.rows[None]):   # A d and d.Ad (the sum outside the branch: a thread-local reduction)
+            term = ti.f64(0.0)
             if go:
                 a = self.apply_row(pairs, self.d, i)
                 self.ad[i] = a
-                dad += ti.f64(self.d[i] * a)
+                term = ti.f64(self.d[i] * a)
+            dad += term
         if go and not dad > 0.0:
             self.state[S_REASON] = 2
             go = False
@@ -96,14 +98,18 @@ class DeviceLoop:
         rz = ti.f64(0.0)
         rr = ti.f64(0.0)
         for i in range(self.pt.rows[None]):   # _update's
+            rz_i = ti.f64(0.0)
+            rr_i = ti.f64(0.0)
             if go and self.pt.unknown[i]:
                 self.pt.p[i] += alpha_ * self.d[i]
                 ri = self.r[i] - alpha_ * self.ad[i]
                 self.r[i] = ri
                 zi = ri / self.diag[i]
                 self.z[i] = zi
-                rz += ti.f64(ri * zi)
-                rr += ti.f64(ri * ri)
+                rz_i = ti.f64(ri * zi)
+                rr_i = ti.f64(ri * ri)
+            rz += rz_i
+            rr += rr_i
         beta = ti.cast(0.0, float)
         if go:
             self.state[S_RNORM] = ti.sqrt(ti.max(rr, 0.0))

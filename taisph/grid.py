@@ -226,7 +226,6 @@ class PairList:
         cap = particles.capacity
         self.count = ti.field(ti.i32, shape=cap + 1)
         self.start = ti.field(ti.i32, shape=cap + 1)
-        self.room = ti.field(ti.i32, shape=cap + 1)      # a padded build's slots per row
         self.last = ti.field(ti.i32, shape=cap)          # each particle's count at the last build, by pid
         self.outgrown = ti.field(ti.i32, shape=())       # rows whose count outgrew their room (padded build)
         self.tail = ti.field(ti.i32, shape=())           # the first free slot after the rows (repair pass)
@@ -291,7 +290,8 @@ class PairList:
         exceed the capacity: the caller then counts first and writes exactly."""
         n = int(self.pt.rows[None])
         if self._primed:
-            slots = self.scan(self.room, self.start, n) if self._reserve(ROW_SLACK, ROW_SLACK_MIN) else -1
+            # the rooms go into count, then the scan gives each row its first slot (the exact path's scan)
+            slots = self.scan(self.count, self.start, n) if self._reserve(ROW_SLACK, ROW_SLACK_MIN) else -1
             if 0 <= slots <= self.pair_capacity:
                 walk_pass(2)
                 fits, kind = True, "padded"
@@ -310,8 +310,8 @@ class PairList:
 
     @ti.kernel
     def _reserve(self, slack: float, slack_min: ti.i32) -> ti.i32:
-        """room[i] = the last count of particle i (by pid) with slack; returns 0 where a row has no last count
-        (a pid outside the table), so that the build counts exactly."""
+        """count[i] = row i's room: the last count of its particle (by pid) with slack; returns 0 where a row has
+        no last count (a pid outside the table), so that the build counts exactly."""
         known = 1
         self.outgrown[None] = 0
         self.total[None] = 0
@@ -323,20 +323,23 @@ class PairList:
                 r = c + ti.cast(ti.ceil(slack * c), ti.i32) + slack_min
             else:
                 known = 0
-            self.room[i] = r
+            self.count[i] = r
         return known
 
     @ti.func
-    def _row_done(self, i, k, write):
+    def _row_done(self, i, k, limit, write):
         """After row i's walk (k pairs): its count, and the particle's count for the next build's room; in the
-        padded mode (write 2) whether it fitted its room, and the total."""
-        if write == 0 or write == 2:
+        padded mode (write 2) the total, and -k where the row outgrew its room `limit` (the repair pass, write
+        3, moves it and writes k back)."""
+        if write != 1:
             self.count[i] = k
+        if write == 0 or write == 2:
             q = self.pt.pid[i]
             if 0 <= q < self.last.shape[0]:
                 self.last[q] = k
         if write == 2:
-            if k > self.room[i]:
+            if k > limit:
+                self.count[i] = -k
                 ti.atomic_add(self.outgrown[None], 1)
             ti.atomic_add(self.total[None], ti.cast(k, ti.i64))
 
@@ -353,15 +356,17 @@ class PairList:
     @ti.func
     def _row_start(self, i, write):
         """Whether row i is walked in a pass of mode `write` (0: count only; 1: exact; 2: padded; 3: the
-        outgrown rows of a padded pass, each moved to the end of the list), its first slot and its room."""
+        outgrown rows of a padded pass, each moved to the end of the list), its first slot and its room (in
+        the padded pass count[i], which holds it until the row's walk)."""
         go = True
         base = 0
         limit = BIG_ROW
         if write == 3:
-            go = self.count[i] > self.room[i]
+            go = self.count[i] < 0   # outgrown: -its count
             if go:
-                base = ti.atomic_add(self.tail[None], self.count[i])
-                if base + self.count[i] > self.pair_capacity:
+                k = -self.count[i]
+                base = ti.atomic_add(self.tail[None], k)
+                if base + k > self.pair_capacity:
                     ti.atomic_add(self.outgrown[None], 1)   # no room at the end: the build goes exact
                     go = False
                 else:
@@ -369,7 +374,7 @@ class PairList:
         elif write != 0:
             base = self.start[i]
         if write == 2:
-            limit = self.room[i]
+            limit = self.count[i]
         return go, base, limit
 
     @ti.kernel
@@ -379,7 +384,7 @@ class PairList:
             if go:
                 ctx = ti.Struct(xi=self.pt.x[i], r2=r2, write=write, base=base, limit=limit, k=0)
                 grid.walk(ctx.xi, i, self._take_near, ctx)
-                self._row_done(i, ctx.k, write)
+                self._row_done(i, ctx.k, limit, write)
 
     @ti.func
     def _take_pair(self, i, jj, s, ctx: ti.template()):
@@ -397,7 +402,7 @@ class PairList:
             if go:
                 ctx = ti.Struct(xi=self.pt.x[i], r2=r2, write=write, base=base, limit=limit, k=0)
                 other.walk(i, self._take_pair, ctx)
-                self._row_done(i, ctx.k, write)
+                self._row_done(i, ctx.k, limit, write)
 
     def to_sets(self) -> list[set]:
         """The list as Python sets of original particle ids, keyed by original id (for tests)."""

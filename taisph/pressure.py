@@ -29,6 +29,7 @@ import math
 
 import taichi as ti
 
+from .backend import ensure_init
 from .cg import UNIT_ROUNDOFF, ConjugateGradient, SolveInfo  # noqa: F401  (SolveInfo: part of this module's API)
 from .isolation import CutOffWater, Isolation  # noqa: F401  (Isolation: likewise)
 from .kernels import EPS_R, alpha, dwdr_cubic
@@ -109,7 +110,10 @@ class PressureSolver(FreeSurface, ConjugateGradient, CutOffWater):
         # CG's dot products are summed in f64 at either precision: an f32 sum over 10^5 terms carries a
         # relative error near the 1e-6 tolerance and stalls the solve (docs/performance.md)
         self.state = ti.field(ti.f64, shape=7)   # DeviceLoop's (taisph.cg)
-        self.device_loop = True                   # Jacobi CG's iterations on the device (False: from Python)
+        # Jacobi CG's iterations on the device on CUDA, where a host read stalls the card; on the CPU the
+        # host loop measured as fast or 5 % faster (docs/performance.md), and the device loop's answers are
+        # tested the same bit for bit there
+        self.device_loop = ensure_init().arch == "cuda"
         self.dot2 = ti.field(ti.f64, shape=())
         self.rr0 = ti.field(ti.f64, shape=())
         self.count = ti.field(ti.i32, shape=())

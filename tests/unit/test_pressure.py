@@ -127,12 +127,13 @@ def test_f32_cg_needs_at_most_a_third_more_iterations_than_f64_at_229k_particles
 
 
 def test_cg_stops_where_its_rule_says_and_the_pressure_error_is_what_it_allows(monkeypatch):
-    """Numerics.cg_stop, each solve's answer checked in numpy against the assembled system: "relative" stops at
-    ||b - A p|| / ||b|| <= cg_tol; "physical" stops the pressure solve at an RMS residual of cg_pressure_tol
-    pi^2 g / Z (Z the water's height + dx: a pressure error of about cg_pressure_tol rho0 g Z) and the density
-    correction at one of cg_density_tol, or either at cg_tol, whichever is looser. The pressure error itself,
-    against the same system solved on to 1e-12: within 4 cg_pressure_tol rho0 g Z at every particle (measured
-    at most 3.4 times in the 3D benchmark's tank, docs/performance.md), and fewer iterations in all."""
+    """Numerics.cg_stop, each solve's answer checked in numpy against the assembled system: "physical" stops
+    the pressure solve at an RMS residual of cg_pressure_tol pi^2 g / Z (Z the water's height + dx: a pressure
+    error of about cg_pressure_tol rho0 g Z) and the density correction at one of cg_density_tol, or either at
+    cg_tol, whichever is looser; "relative" (here the same solver with both allowances at 0) at ||b - A p|| /
+    ||b|| <= cg_tol. The pressure error itself, against the same system solved exactly: within 4
+    cg_pressure_tol rho0 g Z at every particle (measured at most 3.4 times in the 3D benchmark's tank,
+    docs/performance.md); and the physical rule takes fewer iterations."""
     from taisph.pressure import PressureSolver
     plain = PressureSolver.solve
     seen, holder = [], {}
@@ -140,23 +141,25 @@ def test_cg_stops_where_its_rule_says_and_the_pressure_error_is_what_it_allows(m
     def recorded(self, pairs, rms_allowed=None):
         info = plain(self, pairs, rms_allowed)
         A, b, p = assembled_matrix(holder["sim"])
-        error = 0.0
-        if rms_allowed is None:   # the pressure: its error against a tight solve of the same system
-            error = np.abs(p - np.linalg.solve(A, b)).max()
+        error = np.abs(p - np.linalg.solve(A, b)).max() if rms_allowed is None else 0.0
         seen.append((info, self.pressure_rms_allowed if rms_allowed is None else rms_allowed, A, b, p, error))
         return info
     monkeypatch.setattr(PressureSolver, "solve", recorded)
-    iterations = {}
     depth, dx, rho0, g = 0.4, 0.05, 1000.0, 9.81
-    for stop in ("relative", "physical"):
+    sim = holder["sim"] = Simulation(scenes.hydrostatic(dim=2, dx=dx, depth=depth, length=0.4, t_end=1.0))
+    num, ppe = sim.scene.numerics, sim.ppe
+    assert num.cg_stop == "physical"
+    z = depth   # the water's extent (its centres dx/2 inside the bed and the surface) + dx
+    assert ppe.pressure_rms_allowed == pytest.approx(num.cg_pressure_tol * np.pi ** 2 * g / z, rel=1e-12)
+    assert ppe.density_rms_allowed == num.cg_density_tol
+    iterations = {}
+    for stop in ("physical", "relative"):
+        if stop == "relative":
+            ppe.pressure_rms_allowed = ppe.density_rms_allowed = 0.0
         seen.clear()
-        sim = holder["sim"] = Simulation(scenes.hydrostatic(dim=2, dx=dx, depth=depth, length=0.4, t_end=1.0,
-                                                            cg_stop=stop))
-        num = sim.scene.numerics
         for _ in range(4):
             sim.step()
         assert len(seen) == 8   # the pressure and the density correction each step (the projection)
-        z = depth   # the water's extent (its centres dx/2 inside the bed and the surface) + dx
         for k, (info, allowed, A, b, p, error) in enumerate(seen):
             r = b - A @ p
             rel = np.linalg.norm(r) / np.linalg.norm(b)
@@ -164,10 +167,8 @@ def test_cg_stops_where_its_rule_says_and_the_pressure_error_is_what_it_allows(m
             assert info.converged and rel == pytest.approx(info.true_residual, rel=1e-6, abs=1e-14)
             if stop == "relative":
                 assert allowed == 0.0 and info.tolerance == num.cg_tol and rel <= num.cg_tol
-                continue
-            want = num.cg_pressure_tol * np.pi ** 2 * g / z if k % 2 == 0 else num.cg_density_tol
-            assert allowed == pytest.approx(want, rel=1e-12)
-            assert rms <= allowed * (1 + 1e-9) or rel <= num.cg_tol
+            else:
+                assert rms <= allowed * (1 + 1e-9) or rel <= num.cg_tol
             if k % 2 == 0:
                 assert error <= 4 * num.cg_pressure_tol * rho0 * g * z
         iterations[stop] = sum(s[0].iterations for s in seen)
@@ -177,15 +178,21 @@ def test_cg_stops_where_its_rule_says_and_the_pressure_error_is_what_it_allows(m
 
 
 def test_the_device_loop_gives_the_host_loops_iterations_bit_for_bit():
-    """cg.DeviceLoop (Jacobi CG's iterations on the device, the default) against the host loop of
-    ConjugateGradient._iterate: 8 steps of a dam break, the same iterations, positions, velocities and
-    pressures bit for bit."""
-    out = {}
-    for device in (False, True):
-        sim = Simulation(scenes.dam_break(dim=2, dx=0.146 / 10))
-        sim.ppe.device_loop = device
-        iters = [(st["cg_iters"], st["density_cg"]) for st in (sim.step() for _ in range(8))]
-        out[device] = iters, sim.state_by_pid()
-    assert out[True][0] == out[False][0] and sum(a + b for a, b in out[True][0]) > 0
-    for k in ("x", "v", "p"):
-        assert np.array_equal(out[True][1][k], out[False][1][k]), k
+    """cg.DeviceLoop (Jacobi CG's iterations on the device, the default on CUDA) against the host loop of
+    ConjugateGradient._iterate: over the steps of a dam break, the same system solved by each from the same
+    start takes the same iterations to the same pressure, bit for bit."""
+    sim = Simulation(scenes.dam_break(dim=2, dx=0.146 / 10))
+    ppe, pt = sim.ppe, sim.particles
+    total = 0
+    for _ in range(5):
+        sim.step()
+        start = pt.p.to_numpy()
+        out = {}
+        for device in (False, True):
+            pt.p.from_numpy(start)
+            ppe.device_loop = device
+            info = ppe.solve(sim.pairs)
+            out[device] = info.iterations, info.reason, pt.p.to_numpy()
+        assert out[True][:2] == out[False][:2] and np.array_equal(out[True][2], out[False][2])
+        total += out[True][0]
+    assert total > 0

@@ -111,7 +111,8 @@ def test_memory_breakdown_counts_every_particle_field(backend):
     """bench.memory_breakdown adds up the fields' own bytes: a 2D Particles holds 7 vectors, 7 float and 3
     integer scalars, the 2x2 correction matrix and the reorder's scratch, one field per kind of its 9 persistent
     properties (a vector, a float, an integer; the previous pressure only with pressure_guess="extrapolated":
-    one more float). The pair list holds pair_room times the pairs counted at the start; the direct neighbour
+    one more float). The pair list holds pair_room times the pairs counted at the start and three integers a
+    particle (its rows' starts and counts and each particle's last count, taisph.grid); the direct neighbour
     list has no candidate list."""
     from taisph import scenes
     from taisph.bench import memory_breakdown
@@ -127,7 +128,8 @@ def test_memory_breakdown_counts_every_particle_field(backend):
     assert memory_breakdown(extra)["particles"] == pytest.approx(per["particles"] + fb)
     counted = sim.grid.count_pairs(2 * sim.h)  # the particles as they start: nothing has moved yet
     assert sim.pairs.pair_capacity == math.ceil(1.2 * counted) + 64
-    assert per["pair_list"] == pytest.approx(4 * (math.ceil(1.2 * counted) + 64) / sim.n + 8 + 8 / sim.n)
+    # j; count and start (capacity + 1 each), the last counts by pid (a padded build's rooms); three counters
+    assert per["pair_list"] == pytest.approx(4 * (math.ceil(1.2 * counted) + 64) / sim.n + 12 + 24 / sim.n)
     assert per["candidate_list"] > per["pair_list"]
     assert per["total"] == pytest.approx(sum(v for k, v in per.items() if k != "total"))
     direct = memory_breakdown(Simulation(scenes.hydrostatic(dim=2, dx=0.08, t_end=1.0, neighbour_list="direct")))
@@ -165,7 +167,7 @@ def test_the_launch_counter_counts_a_steps_launches_and_host_reads_and_a_cg_iter
     """bench.LaunchCounter over one step of a small tank: the CG's iterations are those the step reports (both
     solves of the projection). From the host (PressureSolver.device_loop False) each iteration is the loop's 3
     launches (matvec, update, direction) and 3 host reads (two returned dot products and the residual norm);
-    on the device (the default, cg.DeviceLoop) one launch an iteration and one read every DEVICE_CHECK_EVERY,
+    on the device (cg.DeviceLoop, the default on CUDA) one launch an iteration and one read every DEVICE_CHECK_EVERY,
     with at most a few launches and reads a solve besides. The rest of the step is counted apart, and the
     class's methods are back once the counter exits."""
     from taisph.bench import LaunchCounter
