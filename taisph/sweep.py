@@ -43,7 +43,8 @@ RESOLUTIONS = {
 }
 QUICK_RESOLUTIONS = {"hydrostatic": (0.08, 0.05), "dam_break": (10,), "wave_flume": ()}
 # Method choices, each one change from the scene's default ("corrected": corrected kernel gradient, f64, CG
-# tolerance 1e-6, shifting A = 4, warm start from p^n, Jacobi; the predictor the scene's own). A variant that
+# stopped in physical units or at the relative tolerance 1e-6, whichever first, shifting A = 4, warm start from
+# p^n, Jacobi; the predictor the scene's own; the "tol" variants change cg_tol under that rule). A variant that
 # is the scene's default already is skipped.
 VARIANTS = {
     "corrected": {},
