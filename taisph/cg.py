@@ -84,7 +84,7 @@ class DeviceLoop:
                 self.state[S_REASON] = 4
         go = self.state[S_REASON] == 0
         dad = ti.f64(0.0)
-        for i in range(self.pt.rows[None]):   # A d and d.Ad (the sum outside the branch: a thread-local reduction)
+        for i in range(self.pt.rows[None]):   # A d and d.Ad
             term = ti.f64(0.0)
             if go:
                 a = self.apply_row(pairs, self.d, i)

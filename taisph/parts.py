@@ -58,6 +58,7 @@ class StepParts:
         data = build_particles(scene)
         self.data = data
         self.n = data.n
+        self.water_height = water_height(data, scene.dx)   # the speed limit's and the stop rule's depth scale
         self.gravity = tuple([0.0] * (scene.dim - 1) + [-scene.material.g])
         self._make_particles_and_grid(data)
         pair_cap = self._make_pair_lists()
@@ -123,7 +124,7 @@ class StepParts:
         self.ppe = PressureSolver(pt, pair_cap, h=self.h, mass=data.mass, dx=scene.dx, rho0=scene.material.rho0,
                                   gravity=self.gravity, divergence_threshold=scene.divergence_threshold,
                                   kernel=num.kernel, pressure=num.pressure, surface=num.surface, walls=num.walls,
-                                  time_step=num.time_step, grid=self.grid, water_height=water_height(data, scene.dx))
+                                  time_step=num.time_step, grid=self.grid, water_height=self.water_height)
         # scratch of the particle contact rule (its Jacobi pass), allocated only where the rule is on
         self.contact_du = ti.Vector.field(dim, float, shape=pt.capacity) if num.particle_contact > 0 else None
         self.integ = Integrator(pt, self.gravity, num.time_step)
@@ -154,7 +155,7 @@ class StepParts:
         self.resumed_snapshot_every: float | None = None  # the interval of the run file resumed from
         self._u_max = 0.0
         # Numerics.speed_limit in m/s: multiples of sqrt(g D), D the water's initial height (+ dx)
-        d = water_height(data, dx)
+        d = self.water_height
         self.speed_cap = num.speed_limit * math.sqrt(scene.material.g * d) if num.speed_limit > 0 and d else math.inf
         self._dt_last = 0.0  # the last step's dt: 0 until a step has been solved (no p^{n-1} to extrapolate from)
         self.samples = {"probes": np.zeros(0), "wet": np.zeros(0), "gauges": np.zeros(0), "forces": np.zeros(0)}

@@ -424,7 +424,7 @@ class Numerics:
     cg_stop: str = "physical"           # CG's stop rule: "physical" (the pressure solve's residual as a pressure
     #                                     error within cg_pressure_tol rho0 g Z, the density correction's as a
     #                                     density error within cg_density_tol rho0, or cg_tol, whichever first)
-    #                                     or "relative" (cg_tol alone; taisph's rule before 2026-12-25)
+    #                                     or "relative" (cg_tol alone)
     cg_pressure_tol: float = 1e-4       # "physical": the pressure error rho0 (Z/pi)^2 r_rms, over rho0 g Z
     cg_density_tol: float = 1e-6        # "physical": the density correction's RMS residual, over rho0
     cg_max_iter: int = 2000             # iteration cap; a solve that reaches it raises PressureSolveError

@@ -53,7 +53,7 @@ VARIANTS = {
     "tol 1e-3": {"cg_tol": 1e-3},
     "tol 1e-4": {"cg_tol": 1e-4},
     "tol 1e-8": {"cg_tol": 1e-8},
-    "relative stop": {"cg_stop": "relative"},   # cg_tol alone, taisph's stop rule before 2026-12-25
+    "relative stop": {"cg_stop": "relative"},   # cg_tol alone (the density_source and zheng2014 presets' rule)
     "no shifting": {"shifting": 0.0},
     "cold start": {"pressure_guess": "zero"},
     "extrapolated": {"pressure_guess": "extrapolated"},
