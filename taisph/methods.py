@@ -78,9 +78,11 @@ REGISTRIES = (
     )),
     Registry("pressure_gradient", "pressure force", "operators.pressure_acceleration", (
         Method("hybrid", "the difference form -(1/rho_i) sum V_j (p_j - p_i) grad W at PPE unknowns (exact for a "
-                         "linear p), Eq. 18 at free-surface particles (p_i = 0)", "taisph (docs/method.md)"),
+                         "linear p), Eq. 18 at free-surface particles (p_i = 0); with source 'projection' "
+                         "(rho0 for rho) the difference form", "taisph (docs/method.md)"),
         Method("symmetric", "Eq. 18, -sum m_j (p_i/rho_i^2 + p_j/rho_j^2) grad W: a background pressure that "
-                            "makes the loaded lattice linearly unstable (docs/method.md)",
+                            "makes the loaded lattice linearly unstable (docs/method.md); with source "
+                            "'projection' -(1/rho0) sum V_j (p_i + p_j) grad W",
                f"Monaghan 1992 (Annu. Rev. Astron. Astrophys. 30); {ZHENG} Eq. 18"),
         Method("difference", "the difference form everywhere", "Lind et al. 2012 (J. Comput. Phys. 231)"),
     )),

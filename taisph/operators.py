@@ -31,6 +31,7 @@ class Operators:
         self.corrected = kernel.kernel_gradient == "corrected"
         self.difference = pressure_gradient == "difference"
         self.hybrid = pressure_gradient == "hybrid"
+        self.symmetric = pressure_gradient == "symmetric"
         # source "projection": the pressure force divides by rho0, not by the summation density
         self.constant_density = bool(constant_density)
         self.eta2 = (eta_factor * h) ** 2
@@ -163,6 +164,9 @@ class Operators:
         gradient, but at the free surface the truncated rho_i ~ 0.76 rho0 gives 1.3 g and the surface clumps.
         "hybrid": the difference form at PPE unknowns, -sum_j m (p_j - p_i)/rho_j^2 gradW~ at free-surface
         particles (there p_i = 0 and this is Eq. 18 itself).
+        With source "projection" every form divides by rho0 (the pressure only makes the velocity divergence-free):
+        "difference" and "hybrid" are then both -(1/rho0) sum_j V_j (p_j - p_i) gradW~_ij, "symmetric" is
+        -(1/rho0) sum_j V_j (p_i + p_j) gradW~_ij.
         A free-surface particle takes no pressure from a dry (Dirichlet) wall neighbour: both are p = 0 with the
         surface at p = 0, and with surface_pressure="half_spacing" the wall across an air gap (a dry plate above
         the water) would otherwise pull the surface towards it by its own rho0 g dx/2."""
@@ -183,7 +187,12 @@ class Operators:
                 # -(1/rho0) sum_j V_j (p_j - p_i) L_i grad W_ij, V_j = m / rho_j as in L_i (exact for a linear
                 # p): the summation density at r* holds the predictor's excursion into a wall, and rho0 g / rho*
                 # there would leave part of gravity unsupported (docs/stability.md, impact pressure against dt)
-                ctx.a -= self.mass / (self.rho_of(j) * self.rho0) * (self.pt.p[j] - pi) * g
+                # "symmetric" keeps Eq. (18)'s sum p_i + p_j with the same rho0 and V_j ("hybrid" is the
+                # difference form here: its free-surface rule only replaces the truncated rho_i, which rho0 does)
+                if ti.static(self.symmetric):
+                    ctx.a -= self.mass / (self.rho_of(j) * self.rho0) * (self.pt.p[j] + pi) * g
+                else:
+                    ctx.a -= self.mass / (self.rho_of(j) * self.rho0) * (self.pt.p[j] - pi) * g
             elif ti.static(self.difference):
                 ctx.a -= self.mass / (self.rho_of(j) * rhoi) * (self.pt.p[j] - pi) * g
             elif ti.static(self.hybrid):

@@ -209,3 +209,32 @@ def test_plate_underside_and_top_faces_have_their_own_margins(normal, underside)
     pt.acc.fill(0.0)
     assert ops.wall_contact(pairs, dt, 0.0, margin, margin) == 0
     np.testing.assert_array_equal(pt.get_by_pid("acc")[0], 0.0)
+
+
+@pytest.mark.parametrize("source", ["projection", "density"])
+def test_every_pressure_gradient_choice_acts_with_either_source(source):
+    """A constant pressure on a block of fluid: the difference forms give no force anywhere; Eq. 18's symmetric
+    form pushes the block's edge particles outward (p_i + p_j against a truncated support), with the projection's
+    rho0 as with the summation density. (The projection once ignored the choice.)"""
+    dx = 0.1
+    x = lattice(2, 10, dx)
+
+    def acc(form):
+        pt, grid, pairs, data, h = particle_set(x, dx=dx)
+        num = Numerics(source=source, pressure_gradient=form)
+        ops = Operators(pt, h=h, mass=data.mass, nu=0.0, kernel=num.kernel, pressure=num.pressure)
+        ops.density(pairs, pt.rho)
+        pt.unknown.fill(1)
+        ops.correction(pairs)
+        pt.set_by_pid("p", np.full(len(x), 1000.0))
+        ops.pressure_acceleration(pairs)
+        a = np.empty_like(x)
+        a[pt.get("pid")] = pt.acc.to_numpy()[: len(x)]
+        return a
+
+    diff, hyb, sym = acc("difference"), acc("hybrid"), acc("symmetric")
+    assert np.abs(diff).max() < 1e-9 and np.abs(hyb).max() < 1e-9
+    outward = x - x.mean(0)
+    edge = np.abs(outward).max(1) > 0.4 * dx * (10 - 1)
+    assert np.all(np.einsum("ij,ij->i", sym[edge], outward[edge]) > 0)
+    assert np.linalg.norm(sym[edge], axis=1).min() > 0.1   # m/s^2, from 1000 Pa over a 0.1 m spacing
