@@ -318,18 +318,9 @@ def shifting_cost(*, n: int = 40, T: float = 1.0, steps: int = 40) -> dict:
     return dict(n=n, T=T, particles=sim.n, step_ms=step, shift_ms=shift, share=shift / step)
 
 
-def standing_wave(*, dx: float = 0.04, amplitude: float = 0.0625, periods: float = 3.0, length: float = 2.88,
-                  depth: float = 0.8, **numerics) -> dict:
-    """The numerical damping of a linear standing wave (2D): a closed tank `length` (m) long, `depth` (m)
-    deep, started flat with the velocity field of the mode of wavelength `length` (antinode elevation
-    `amplitude`, m, a quarter period later), run for `periods` periods with `numerics` (Numerics fields). The
-    surface gauge at the middle of the tank sits on an antinode. Returns the theory's period and the
-    amplitude's decay per period, fitted (log-linear) to the largest |elevation| of every half period, the
-    crests and the troughs separately (they differ by the wave's second harmonic) and averaged, with the
-    median time step and the particle count. `energy`: the water's kinetic energy over its initial at each
-    flat-surface instant T/2, T, 3T/2, ... (the largest within T/8 of it), where the mode's energy is all
-    kinetic: a gain or loss of the step that the gauge, which reads the highest particle, does not separate
-    from a growing second harmonic (docs/stability.md)."""
+def _standing_wave_sim(dx: float, amplitude: float, length: float, depth: float, numerics: dict):
+    """The closed tank of `standing_wave`, started flat with its mode's velocity field: (the Simulation, the
+    theory's period T, the velocities set by pid)."""
     from . import scenes
     from .simulation import Simulation
 
@@ -347,7 +338,23 @@ def standing_wave(*, dx: float = 0.04, amplitude: float = 0.0625, periods: float
     v[water, 0] = -speed * np.cosh(k * z[water]) * np.sin(k * (x[water, 0] - scene.tank.lo[0]))
     v[water, 1] = speed * np.sinh(k * z[water]) * np.cos(k * (x[water, 0] - scene.tank.lo[0]))
     sim.particles.set_by_pid("v", v)
-    kind = st["kind"]   # the kinds do not change (a particle taken out as spray would count as at rest)
+    return sim, T, v
+
+
+def standing_wave(*, dx: float = 0.04, amplitude: float = 0.0625, periods: float = 3.0, length: float = 2.88,
+                  depth: float = 0.8, **numerics) -> dict:
+    """The numerical damping of a linear standing wave (2D): a closed tank `length` (m) long, `depth` (m)
+    deep, started flat with the velocity field of the mode of wavelength `length` (antinode elevation
+    `amplitude`, m, a quarter period later), run for `periods` periods with `numerics` (Numerics fields). The
+    surface gauge at the middle of the tank sits on an antinode. Returns the theory's period and the
+    amplitude's decay per period, fitted (log-linear) to the largest |elevation| of every half period, the
+    crests and the troughs separately (they differ by the wave's second harmonic) and averaged, with the
+    median time step and the particle count. `energy`: the water's kinetic energy over its initial at each
+    flat-surface instant T/2, T, 3T/2, ... (the largest within T/8 of it), where the mode's energy is all
+    kinetic: a gain or loss of the step that the gauge, which reads the highest particle, does not separate
+    from a growing second harmonic (docs/stability.md)."""
+    sim, T, _ = _standing_wave_sim(dx, amplitude, length, depth, numerics)
+    kind = sim.state_by_pid()["kind"]   # the kinds do not change (a particle taken out as spray would count as at rest)
 
     def ke():   # a ratio of kinetic energies: the particle mass cancels
         return kinetic_energy({"v": sim.particles.get_by_pid("v"), "kind": kind}, 1.0)
@@ -371,6 +378,65 @@ def standing_wave(*, dx: float = 0.04, amplitude: float = 0.0625, periods: float
     slopes = [np.polyfit(tp[s::2], np.log(ap[s::2]), 1)[0] for s in (0, 1) if len(tp[s::2]) >= 2]
     decay = 1 - math.exp(float(np.mean(slopes)) * T)
     return dict(T=T, decay_per_period=decay, peaks=peaks, energy=energy, dt=float(np.median(np.diff(t))),
+                particles=sim.n)
+
+
+def pressure_energy_budget(*, dx: float = 0.08, amplitude: float = 0.02, periods: float = 2.0, length: float = 2.88,
+                           depth: float = 0.8, **numerics) -> dict:
+    """The energy budget of the pressure force in the standing wave of `standing_wave`, with shifting, the
+    density correction and the artificial viscosity off unless `numerics` sets them (they move energy too).
+    After each step, with the step's p, the new u and the package's corrected gradient G (Operators.
+    scalar_gradient) and divergence D u = sum_d G(u_d)_d over the fluid, the pressure force's power
+    P = -(m/rho0) sum u.G p splits exactly into P_adj = -(m/rho0) [sum u.G p + sum p D u], what it does to a
+    divergence-free u (zero if G = -D^T: the operators' non-adjointness), and P_div = (m/rho0) sum p D u, the
+    work on the divergence the projection leaves. Returns each, summed over the steps (dt P), and the water's
+    mechanical energy change, as amplitude changes a period (half the energy's over the mode's initial
+    kinetic energy; + a gain), with `closure` = energy / pressure (1 where the pressure is all that moves
+    energy) and the median step (docs/stability.md, the energy budget of the pressure force)."""
+    import taichi as ti
+
+    kw = dict(dict(shifting=0.0, density_relaxation=0.0, artificial_viscosity=0.0), **numerics)
+    sim, T, v0 = _standing_wave_sim(dx, amplitude, length, depth, kw)
+    pt, ops, g = sim.particles, sim.ops, sim.scene.material.g
+    m, rho0, dim = ops.mass, ops.rho0, sim.scene.dim
+    scalar, grad = ti.field(float, pt.capacity), ti.Vector.field(dim, float, pt.capacity)
+
+    def rows():
+        n = pt.rows[None]
+        return n, pt.kind.to_numpy()[:n] == Kind.FLUID
+
+    def mechanical():
+        n, fl = rows()
+        x, u = pt.x.to_numpy()[:n][fl], pt.v.to_numpy()[:n][fl]
+        return m * (0.5 * float((u ** 2).sum()) + g * float(x[:, -1].sum()))
+
+    def powers():
+        n, fl = rows()
+        u, p = pt.v.to_numpy()[:n], pt.p.to_numpy()[:n]
+        ops.scalar_gradient(sim.pairs, pt.p, grad)
+        u_gp = float((u[fl] * grad.to_numpy()[:n][fl]).sum())
+        div = np.zeros(n)
+        for d in range(dim):
+            column = np.zeros(pt.capacity)
+            column[:n] = u[:, d]
+            scalar.from_numpy(column)
+            ops.scalar_gradient(sim.pairs, scalar, grad)
+            div += grad.to_numpy()[:n, d]
+        p_div = float((p[fl] * div[fl]).sum())
+        return -(m / rho0) * (u_gp + p_div), (m / rho0) * p_div
+
+    kind = sim.state_by_pid()["kind"]
+    e_mode = 0.5 * m * float((v0[kind == Kind.FLUID] ** 2).sum())
+    sums, steps = np.zeros(3), []
+    while sim.t < periods * T:
+        e0 = mechanical()
+        dt = sim.step()["dt"]
+        p_adj, p_div = powers()
+        sums += (mechanical() - e0, dt * p_adj, dt * p_div)
+        steps.append(dt)
+    energy, adj, div = sums / (2 * e_mode * periods)
+    return dict(T=T, dt=float(np.median(steps)), energy=float(energy), adjoint=float(adj), divergence=float(div),
+                pressure=float(adj + div), closure=float(energy / (adj + div)) if adj + div else math.nan,
                 particles=sim.n)
 
 

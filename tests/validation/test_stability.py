@@ -413,3 +413,22 @@ def test_the_first_order_laplacian_cuts_the_standing_waves_energy_gain():
     assert len(shao) == len(first) == 4
     for j in (1, 3):   # at T and 2T, the instants that the same phase of the mode returns to
         assert first[j] - 1 < 0.75 * (shao[j] - 1), (shao, first)
+
+
+@pytest.mark.slow(seconds=40)
+def test_the_pressure_force_moves_the_standing_waves_energy_and_its_non_adjoint_part_is_the_gain():
+    """With shifting, the density correction and the artificial viscosity off, only the pressure moves the
+    water's mechanical energy, so the budget must close: the energy change over two periods equals the
+    pressure force's work (measured within 1-5 % in eight runs, docs/stability.md; 10 % asked). At dx = 0.08 m
+    and the default step, Shao's Laplacian (AMD EPYC): energy +0.416 a period in amplitude, the non-adjoint part
+    (what the pressure does to a divergence-free u) +0.892, the leftover divergence's -0.472: the gain is the
+    operators' non-adjointness, and the first-order Laplacian cuts it (+0.337)."""
+    kw = dict(predictor="half")
+    shao = S.pressure_energy_budget(**kw)
+    first = S.pressure_energy_budget(laplacian="first_order", **kw)
+    print(shao, first)
+    for r in (shao, first):
+        assert abs(r["closure"] - 1) < 0.1, r
+        assert r["divergence"] < 0 < r["adjoint"], r
+    assert shao["energy"] > 0.1 and shao["adjoint"] > shao["energy"]
+    assert first["adjoint"] < 0.6 * shao["adjoint"] and first["energy"] < 0.5 * shao["energy"]
