@@ -354,7 +354,7 @@ def standing_wave(*, dx: float = 0.04, amplitude: float = 0.0625, periods: float
     kinetic: a gain or loss of the step that the gauge, which reads the highest particle, does not separate
     from a growing second harmonic (docs/stability.md)."""
     sim, T, _ = _standing_wave_sim(dx, amplitude, length, depth, numerics)
-    kind = sim.state_by_pid()["kind"]   # the kinds do not change (a particle taken out as spray would count as at rest)
+    kind = sim.state_by_pid()["kind"]   # the kinds do not change (spray taken out would count as at rest)
 
     def ke():   # a ratio of kinetic energies: the particle mass cancels
         return kinetic_energy({"v": sim.particles.get_by_pid("v"), "kind": kind}, 1.0)
@@ -392,7 +392,8 @@ def pressure_energy_budget(*, dx: float = 0.08, amplitude: float = 0.02, periods
     work on the divergence the projection leaves. Returns each, summed over the steps (dt P), and the water's
     mechanical energy change, as amplitude changes a period (half the energy's over the mode's initial
     kinetic energy; + a gain), with `closure` = energy / pressure (1 where the pressure is all that moves
-    energy) and the median step (docs/stability.md, the energy budget of the pressure force)."""
+    energy) and the median step (docs/stability.md, the energy budget of the pressure force). G and D take the
+    step's pair list and L (at r*) at the new positions, as the next step's start would before it rebins."""
     import taichi as ti
 
     kw = dict(dict(shifting=0.0, density_relaxation=0.0, artificial_viscosity=0.0), **numerics)
@@ -400,6 +401,7 @@ def pressure_energy_budget(*, dx: float = 0.08, amplitude: float = 0.02, periods
     pt, ops, g = sim.particles, sim.ops, sim.scene.material.g
     m, rho0, dim = ops.mass, ops.rho0, sim.scene.dim
     scalar, grad = ti.field(float, pt.capacity), ti.Vector.field(dim, float, pt.capacity)
+    dtype = scalar.to_numpy().dtype
 
     def rows():
         n = pt.rows[None]
@@ -417,7 +419,7 @@ def pressure_energy_budget(*, dx: float = 0.08, amplitude: float = 0.02, periods
         u_gp = float((u[fl] * grad.to_numpy()[:n][fl]).sum())
         div = np.zeros(n)
         for d in range(dim):
-            column = np.zeros(pt.capacity)
+            column = np.zeros(pt.capacity, dtype)
             column[:n] = u[:, d]
             scalar.from_numpy(column)
             ops.scalar_gradient(sim.pairs, scalar, grad)
