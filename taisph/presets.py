@@ -52,9 +52,10 @@ _EQ11 = dict(source="density", free_surface="density", free_surface_sure_ratio=0
 # reads rho0 g dx/2 of suction, of the order of the quasi-static load. Not every scene's yet: with g alone in
 # the surface value the accelerating surfaces of the dam break and the flume measured worse (docs/stability.md,
 # the free surface half a spacing down).
-# The projection's flume, and the plate scenes built on it, stop CG on the relative residual: over 40 periods (dx = 0.04 m) the physical rule
-# brought the first harmonic at L1 to -5.4 % of H against -2.9 % (3 % asked), and tightening either of its
-# tolerances alone by 10-100 times did not restore it (docs/performance.md, the stop rule in a wave flume).
+# The projection's flume, and the plate scenes built on it, stop CG on the relative residual: over 40 periods
+# (dx = 0.04 m) the physical rule brought the first harmonic at L1 to -5.4 % of H against -2.9 % (3 % asked),
+# and tightening either of its tolerances alone by 10-100 times did not restore it (docs/performance.md, the
+# stop rule in a wave flume).
 _PROJECTION_SCENES = {**_STABILISED_SCENES, "plate": dict(_STABILISED_SCENES["plate"], surface_pressure="half_spacing"),
                       "wave_flume": dict(_STABILISED_SCENES["wave_flume"], cg_stop="relative")}
 

@@ -320,7 +320,7 @@ def shifting_cost(*, n: int = 40, T: float = 1.0, steps: int = 40) -> dict:
 
 def _standing_wave_sim(dx: float, amplitude: float, length: float, depth: float, numerics: dict):
     """The closed tank of `standing_wave`, started flat with its mode's velocity field: (the Simulation, the
-    theory's period T, the velocities set by pid)."""
+    theory's period T, the velocities set and the kinds, by pid)."""
     from . import scenes
     from .simulation import Simulation
 
@@ -338,7 +338,7 @@ def _standing_wave_sim(dx: float, amplitude: float, length: float, depth: float,
     v[water, 0] = -speed * np.cosh(k * z[water]) * np.sin(k * (x[water, 0] - scene.tank.lo[0]))
     v[water, 1] = speed * np.sinh(k * z[water]) * np.cos(k * (x[water, 0] - scene.tank.lo[0]))
     sim.particles.set_by_pid("v", v)
-    return sim, T, v
+    return sim, T, v, st["kind"]
 
 
 def standing_wave(*, dx: float = 0.04, amplitude: float = 0.0625, periods: float = 3.0, length: float = 2.88,
@@ -353,8 +353,8 @@ def standing_wave(*, dx: float = 0.04, amplitude: float = 0.0625, periods: float
     flat-surface instant T/2, T, 3T/2, ... (the largest within T/8 of it), where the mode's energy is all
     kinetic: a gain or loss of the step that the gauge, which reads the highest particle, does not separate
     from a growing second harmonic (docs/stability.md)."""
-    sim, T, _ = _standing_wave_sim(dx, amplitude, length, depth, numerics)
-    kind = sim.state_by_pid()["kind"]   # the kinds do not change (spray taken out would count as at rest)
+    # the kinds do not change (spray taken out would count as at rest)
+    sim, T, _, kind = _standing_wave_sim(dx, amplitude, length, depth, numerics)
 
     def ke():   # a ratio of kinetic energies: the particle mass cancels
         return kinetic_energy({"v": sim.particles.get_by_pid("v"), "kind": kind}, 1.0)
@@ -393,33 +393,34 @@ def pressure_energy_budget(*, dx: float = 0.08, amplitude: float = 0.02, periods
     mechanical energy change, as amplitude changes a period (half the energy's over the mode's initial
     kinetic energy; + a gain), with `closure` = energy / pressure (1 where the pressure is all that moves
     energy) and the median step (docs/stability.md, the energy budget of the pressure force). G and D take the
-    step's pair list and L (at r*) at the new positions, as the next step's start would before it rebins."""
+    step's pair list and L (at r*) at the new positions, as the next step's start would before it rebins. D
+    here takes a wall neighbour's whole velocity difference, where the PPE's source takes its normal part only
+    (pressure.divergence_term); the walls are at rest, so the two differ only in the rows beside a wall."""
     import taichi as ti
 
     kw = dict(dict(shifting=0.0, density_relaxation=0.0, artificial_viscosity=0.0), **numerics)
-    sim, T, v0 = _standing_wave_sim(dx, amplitude, length, depth, kw)
+    sim, T, v0, kind = _standing_wave_sim(dx, amplitude, length, depth, kw)
     pt, ops, g = sim.particles, sim.ops, sim.scene.material.g
     m, rho0, dim = ops.mass, ops.rho0, sim.scene.dim
     scalar, grad = ti.field(float, pt.capacity), ti.Vector.field(dim, float, pt.capacity)
-    dtype = scalar.to_numpy().dtype
+    column = np.zeros(pt.capacity, scalar.to_numpy().dtype)   # one component of u, handed to `scalar`
 
-    def rows():
-        n = pt.rows[None]
+    def fluid_rows():
+        n = pt.rows[None]   # the rows are reordered each step
         return n, pt.kind.to_numpy()[:n] == Kind.FLUID
 
     def mechanical():
-        n, fl = rows()
+        n, fl = fluid_rows()
         x, u = pt.x.to_numpy()[:n][fl], pt.v.to_numpy()[:n][fl]
         return m * (0.5 * float((u ** 2).sum()) + g * float(x[:, -1].sum()))
 
     def powers():
-        n, fl = rows()
+        n, fl = fluid_rows()
         u, p = pt.v.to_numpy()[:n], pt.p.to_numpy()[:n]
         ops.scalar_gradient(sim.pairs, pt.p, grad)
         u_gp = float((u[fl] * grad.to_numpy()[:n][fl]).sum())
         div = np.zeros(n)
         for d in range(dim):
-            column = np.zeros(pt.capacity, dtype)
             column[:n] = u[:, d]
             scalar.from_numpy(column)
             ops.scalar_gradient(sim.pairs, scalar, grad)
@@ -427,14 +428,15 @@ def pressure_energy_budget(*, dx: float = 0.08, amplitude: float = 0.02, periods
         p_div = float((p[fl] * div[fl]).sum())
         return -(m / rho0) * (u_gp + p_div), (m / rho0) * p_div
 
-    kind = sim.state_by_pid()["kind"]
     e_mode = 0.5 * m * float((v0[kind == Kind.FLUID] ** 2).sum())
+    e_before = mechanical()
     sums, steps = np.zeros(3), []
     while sim.t < periods * T:
-        e0 = mechanical()
         dt = sim.step()["dt"]
+        e_after = mechanical()   # the next step's starting energy too: the state does not change between steps
         p_adj, p_div = powers()
-        sums += (mechanical() - e0, dt * p_adj, dt * p_div)
+        sums += (e_after - e_before, dt * p_adj, dt * p_div)
+        e_before = e_after
         steps.append(dt)
     energy, adj, div = sums / (2 * e_mode * periods)
     return dict(T=T, dt=float(np.median(steps)), energy=float(energy), adjoint=float(adj), divergence=float(div),

@@ -12,9 +12,10 @@ from taisph.scene import Numerics
 from util import lattice, particle_set
 
 
-def operators(pt, h, mass, variant="corrected", nu=0.0, nu_artificial=0.0):
-    """Operators with the default numerics but the summation density in the pressure force (source "density")."""
-    num = Numerics(variant=variant, source="density")
+def operators(pt, h, mass, variant="corrected", nu=0.0, nu_artificial=0.0, **numerics):
+    """Operators with the default numerics but the summation density in the pressure force (source "density"),
+    `numerics` (Numerics fields) on top."""
+    num = Numerics(**dict(dict(variant=variant, source="density"), **numerics))
     return Operators(pt, h=h, mass=mass, nu=nu, nu_artificial=nu_artificial, kernel=num.kernel,
                      pressure=num.pressure)
 
@@ -221,8 +222,7 @@ def test_every_pressure_gradient_choice_acts_with_either_source(source):
 
     def acc(form):
         pt, grid, pairs, data, h = particle_set(x, dx=dx)
-        num = Numerics(source=source, pressure_gradient=form)
-        ops = Operators(pt, h=h, mass=data.mass, nu=0.0, kernel=num.kernel, pressure=num.pressure)
+        ops = operators(pt, h, data.mass, source=source, pressure_gradient=form)
         ops.density(pairs, pt.rho)
         pt.unknown.fill(1)
         ops.correction(pairs)
