@@ -75,7 +75,8 @@ def _bench(args):
     init(arch=args.arch, fp64={"auto": None, "f64": True, "f32": False}[args.precision], quiet=args.json,
          profile=args.profile)
     main(sizes=args.sizes, steps=args.steps, as_json=args.json, preconditioners=args.preconditioner,
-         neighbour_lists=args.neighbour_list, profile=args.profile, cg_stops=args.cg_stop)
+         neighbour_lists=args.neighbour_list, profile=args.profile, cg_stops=args.cg_stop,
+         wall_particles=args.wall_particles)
     return 0
 
 
@@ -122,6 +123,29 @@ def _study(args) -> int:
     return 1 if bad else 0
 
 
+def _bench_parser(sub):
+    """The `bench` command's arguments: each list of choices is timed in every combination, in one run."""
+    b = sub.add_parser("bench", help="time the 3D hydrostatic tank at two sizes")
+    b.add_argument("--json", action="store_true", help="one JSON object per case")
+    b.add_argument("--sizes", type=int, nargs="+", default=[50_000, 231_000])
+    b.add_argument("--steps", type=int, default=10)
+    b.add_argument("--preconditioner", nargs="+", choices=("jacobi", "multilevel"), default=["jacobi"],
+                   help="CG preconditioners to time, each at every size, in this one run")
+    b.add_argument("--neighbour-list", nargs="+", choices=("verlet", "direct"), default=["verlet"],
+                   help="neighbour lists to time (Numerics.neighbour_list), each with every size and preconditioner")
+    b.add_argument("--cg-stop", nargs="+", choices=("physical", "relative"), default=["physical"],
+                   help="CG stop rules to time (Numerics.cg_stop), each with every other choice")
+    b.add_argument("--wall-particles", nargs="+", choices=("reachable", "all"), default=["reachable"],
+                   help="tank wall sites made (Numerics.wall_particles), each with every other choice, on the same "
+                        "tank")
+    b.add_argument("--arch", choices=("auto", "cpu", "cuda"), default="auto")
+    b.add_argument("--precision", choices=("auto", "f64", "f32"), default="auto")
+    b.add_argument("--profile", action="store_true",
+                   help="Taichi's kernel profiler over each case's timed steps: a table of time per kernel "
+                        "(on stderr with --json); the profiler's timers add a little to every figure")
+    b.set_defaults(func=_bench)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m taisph", description="taisph: projection ISPH wave flume")
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -151,22 +175,7 @@ def main(argv=None) -> int:
     me.add_argument("--departures", action="store_true",
                     help="print the table of the default's departures from the paper (the README's) instead")
     me.set_defaults(func=_methods)
-    b = sub.add_parser("bench", help="time the 3D hydrostatic tank at two sizes")
-    b.add_argument("--json", action="store_true", help="one JSON object per case")
-    b.add_argument("--sizes", type=int, nargs="+", default=[50_000, 231_000])
-    b.add_argument("--steps", type=int, default=10)
-    b.add_argument("--preconditioner", nargs="+", choices=("jacobi", "multilevel"), default=["jacobi"],
-                   help="CG preconditioners to time, each at every size, in this one run")
-    b.add_argument("--neighbour-list", nargs="+", choices=("verlet", "direct"), default=["verlet"],
-                   help="neighbour lists to time (Numerics.neighbour_list), each with every size and preconditioner")
-    b.add_argument("--cg-stop", nargs="+", choices=("physical", "relative"), default=["physical"],
-                   help="CG stop rules to time (Numerics.cg_stop), each with every other choice")
-    b.add_argument("--arch", choices=("auto", "cpu", "cuda"), default="auto")
-    b.add_argument("--precision", choices=("auto", "f64", "f32"), default="auto")
-    b.add_argument("--profile", action="store_true",
-                   help="Taichi's kernel profiler over each case's timed steps: a table of time per kernel "
-                        "(on stderr with --json); the profiler's timers add a little to every figure")
-    b.set_defaults(func=_bench)
+    _bench_parser(sub)
     st = sub.add_parser("study", help="a parameter study on Dask: the scene over the product of --vary lists")
     st.add_argument("scene", choices=list(scenes.SCENES))
     st.add_argument("--vary", action="append", default=[], metavar="NAME=VALUES",

@@ -42,14 +42,15 @@ def memory_copy_bandwidth(mbytes: int = 256, repeats: int = 5) -> float:
 
 def bench_scene(n_target: int, dim: int = 3, **numerics):
     """A 3D hydrostatic tank (about 1.0 x 0.5 m, 0.8 m deep: whole numbers of dx, which a Scene needs) whose
-    particle count is close to n_target."""
-    def make(dx):
+    particle count with every wall layer made is close to n_target (so that each Numerics.wall_particles times
+    the same tank)."""
+    def make(dx, **extra):
         n_l, n_w, n_d = (max(k, round(side / dx)) for k, side in ((4, 1.0), (4, 0.5), (8, 0.8)))
         return scenes.hydrostatic(dim=dim, dx=dx, depth=n_d * dx, length=n_l * dx, width=n_w * dx, freeboard=0.1,
-                                  **numerics)
+                                  **{**numerics, **extra})
     candidates = [0.1 * 0.995 ** k for k in range(700)]
     dx = min(candidates, key=lambda d: abs(estimate_particle_count(make(d)) - n_target))
-    n = build_particles(make(dx)).n  # the estimate ignores the open top: correct it once
+    n = build_particles(make(dx, wall_particles="all")).n  # the estimate ignores the open top: correct it once
     return make(dx * (n / n_target) ** (1.0 / dim))
 
 
@@ -175,11 +176,13 @@ class LaunchCounter:
 
 
 def run_case(n_target: int, steps: int, warmup: int = 2, preconditioner: str = "jacobi",
-             neighbour_list: str = "verlet", profile: bool = False, cg_stop: str = "physical") -> dict:
+             neighbour_list: str = "verlet", profile: bool = False, cg_stop: str = "physical",
+             wall_particles: str = "reachable") -> dict:
     from .simulation import Simulation
 
     backend = ensure_init()
-    sc = bench_scene(n_target, cg_preconditioner=preconditioner, neighbour_list=neighbour_list, cg_stop=cg_stop)
+    sc = bench_scene(n_target, cg_preconditioner=preconditioner, neighbour_list=neighbour_list, cg_stop=cg_stop,
+                     wall_particles=wall_particles)
     rss0 = resident_mb()
     sim = Simulation(sc)
     for _ in range(warmup):  # compile every kernel
@@ -217,9 +220,10 @@ def run_case(n_target: int, steps: int, warmup: int = 2, preconditioner: str = "
     if ml is not None:  # the multilevel apply reads r, diag, unknown, cell_of and members, writes z
         nbytes += sim.n * (3 * fb + 3 * 4)
     return dict(
-        case=f"hydrostatic3d_{sim.n // 1000}k_{preconditioner}_{neighbour_list}_{cg_stop}",
+        case=f"hydrostatic3d_{sim.n // 1000}k_{preconditioner}_{neighbour_list}_{cg_stop}_{wall_particles}",
         preconditioner=preconditioner, neighbour_list=neighbour_list, cg_stop=cg_stop, n_particles=sim.n,
-        n_fluid=sim.data.n_fluid, dx=sc.dx,
+        n_fluid=sim.data.n_fluid, dx=sc.dx, wall_particles=sc.numerics.wall_particles,
+        walls_left_out=sim.data.walls_left_out,
         steps=steps, wall_s=wall, ms_per_step=1e3 * wall / steps,
         ms_neighbour=1e3 * statistics.mean(r["elapsed_neighbour"] for r in rows),
         ms_operators=1e3 * statistics.mean(r["elapsed_operators"] for r in rows),
@@ -240,13 +244,15 @@ def run_case(n_target: int, steps: int, warmup: int = 2, preconditioner: str = "
 
 def main(sizes=(50_000, 231_000), steps: int = 10, as_json: bool = False,
          preconditioners=("jacobi",), neighbour_lists=("verlet",), profile: bool = False,
-         cg_stops=("physical",)) -> list[dict]:
+         cg_stops=("physical",), wall_particles=("reachable",)) -> list[dict]:
     backend = ensure_init()
     bw = memory_copy_bandwidth()
     out = []
-    cases = [(n, pc, nl, cs) for n in sizes for pc in preconditioners for nl in neighbour_lists for cs in cg_stops]
-    for n, pc, nl, cs in cases:
-        r = run_case(int(n), steps, preconditioner=pc, neighbour_list=nl, profile=profile, cg_stop=cs)
+    cases = [(n, pc, nl, cs, wp) for n in sizes for pc in preconditioners for nl in neighbour_lists
+             for cs in cg_stops for wp in wall_particles]
+    for n, pc, nl, cs, wp in cases:
+        r = run_case(int(n), steps, preconditioner=pc, neighbour_list=nl, profile=profile, cg_stop=cs,
+                     wall_particles=wp)
         r["copy_bandwidth_gb_s"] = bw / 1e9
         r["cg_iter_vs_stream"] = r["cg_iter_ms"] / 1e3 / (r["cg_iter_bytes"] / bw)
         r["machine"] = f"{platform.machine()} {platform.processor() or ''} {platform.node()}".strip()
@@ -255,7 +261,8 @@ def main(sizes=(50_000, 231_000), steps: int = 10, as_json: bool = False,
         if as_json:
             print(json.dumps(r), flush=True)
         else:
-            print(f"{r['case']}: {r['n_particles']:,} particles ({r['n_fluid']:,} fluid, dx = {r['dx']:.4f} m), "
+            print(f"{r['case']}: {r['n_particles']:,} particles ({r['n_fluid']:,} fluid, dx = {r['dx']:.4f} m; "
+                  f"wall particles {r['wall_particles']}, {r['walls_left_out']:,} wall sites left out), "
                   f"{backend.arch}/{backend.precision}\n"
                   f"  {r['ms_per_step']:.1f} ms/step = neighbour {r['ms_neighbour']:.1f} + operators "
                   f"{r['ms_operators']:.1f} + pressure {r['ms_pressure']:.1f} (PPE share {r['ppe_share']:.0%}, "

@@ -31,6 +31,11 @@ class ParticleEscapeError(SimulationError):
     or the bed (a leak), or a wall particle moved out."""
 
 
+class WallReachError(SimulationError):
+    """A fluid particle came nearer to a walled face than the clearance that the tank's walls were made for
+    (Numerics.wall_particles "reachable" leaves out the layers beyond 2h of it)."""
+
+
 class WaterLossError(SimulationError):
     """More of the water has left over the open top as spray than Numerics.spray_limit allows."""
 

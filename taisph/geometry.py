@@ -37,10 +37,18 @@ class ParticleData:
     mass: float          # kg (per m in 2D), the same for every particle
     volume: float        # m^dim, mass / rho0
     face: np.ndarray | None = None  # (n, dim) m, walls: offset to the wall face along its normal (zero for fluid)
+    left_out: np.ndarray | None = None  # (k, dim) m, tank wall sites not made: beyond 2h of where fluid may be
 
     def __post_init__(self):
         if self.face is None:
             self.face = np.zeros_like(self.x, dtype=np.float64)
+        if self.left_out is None:
+            self.left_out = np.zeros((0, self.x.shape[1]))
+
+    @property
+    def walls_left_out(self) -> int:
+        """The tank wall sites not made (Numerics.wall_particles "reachable")."""
+        return len(self.left_out)
 
     @property
     def n(self) -> int:
@@ -146,6 +154,12 @@ def build_particles(scene: Scene) -> ParticleData:
         face_wall[~paddle] = _wall_faces(x_wall[~paddle], grid[near | in_pad], h, dim, dx)
     x_wall, rho_wall, rho_open_wall, face_wall, kind_wall = _with_solids(scene, mass, x_wall, rho_wall,
                                                                          rho_open_wall, face_wall, kind_wall)
+    # Numerics.wall_particles "reachable": the tank's wall sites no fluid can come within 2h of are not made;
+    # the densities above were summed over every site, so the walls kept have the values of a full lattice
+    made = reachable_walls(scene, x_wall, kind_wall)
+    left_out = x_wall[~made]
+    x_wall, rho_wall, rho_open_wall = x_wall[made], rho_wall[made], rho_open_wall[made]
+    face_wall, kind_wall = face_wall[made], kind_wall[made]
     x = np.concatenate([x_fluid, x_wall])
     kind = np.concatenate([np.full(len(x_fluid), Kind.FLUID, np.int8), kind_wall])
     rho_ref = np.concatenate([np.full(len(x_fluid), rho0), rho_wall])
@@ -155,7 +169,57 @@ def build_particles(scene: Scene) -> ParticleData:
                             f"{scene.numerics.max_particles:,}: use a coarser dx or raise Numerics.max_particles")
     face = np.concatenate([np.zeros_like(x_fluid, dtype=np.float64), face_wall])
     return ParticleData(x=x, kind=kind, rho_ref=rho_ref, rho_open=rho_open, mass=mass, volume=mass / rho0,
-                        face=face)
+                        face=face, left_out=left_out)
+
+
+# the clearance from the walled faces that "reachable" walls are made for, as a fraction of the contact margin
+REACH_FRACTION = 0.25
+# a site at 2h (1 - REACH_TOL) or more from the reach box counts as beyond the support: W there is below 1e-27
+# of its peak, under any round-off, and the lattice's 2.5 dx + 0.1 dx = 2h computes a hair either side of it
+REACH_TOL = 1e-9
+
+
+def reach_clearance(scene: Scene) -> float | None:
+    """Numerics.wall_particles "reachable": the clearance (m) that fluid keeps from every walled face of the
+    tank below its rim, a quarter of the contact rule's margin (the rule holds centres at wall_contact dx; at an
+    impact they were measured to dip to half of it, docs/performance.md; the run checks this clearance at r^n
+    and r*: taisph.outflow.WallReach). With the default margin 0.4 dx and h = 1.3 dx it is 0.1 dx, where the
+    third layer (2.5 dx under the face) is 2h from the nearest fluid. None for "all": every layer is made."""
+    num = scene.numerics
+    if num.wall_particles != "reachable":
+        return None
+    return REACH_FRACTION * num.wall_contact * scene.dx
+
+
+def reach_box(scene: Scene, clearance: float):
+    """(lo, hi) of the region fluid may be in below the rim: the tank's interior less `clearance` from each
+    walled face (the bed and the lateral sides; a mirror plane, Scene.mirror, is no wall: fluid meets it at no
+    clearance, and -inf there); hi[-1] is inf (above the rim fluid may be anywhere, spray)."""
+    tank, dim = scene.tank, scene.dim
+    lo = np.array([tank.lo[a] + clearance for a in range(dim)], float)
+    hi = np.array([tank.hi[a] - clearance for a in range(dim - 1)] + [np.inf], float)
+    if scene.mirror:
+        lo[1] = -np.inf
+    return lo, hi
+
+
+def reachable_walls(scene: Scene, x_wall: np.ndarray, kind_wall: np.ndarray) -> np.ndarray:
+    """True for the wall particles to make: every solid's, the paddle's and a slope's (Kind.PLATE, MOVING_WALL,
+    and WALL sites inside the tank), and the tank's wall sites within 2h of where fluid may be, which is the
+    reach box (reach_box) below the rim and anywhere above it. A site farther than 2h from both has W = 0 and
+    grad W = 0 with every fluid particle that keeps that clearance: it enters no fluid row's sum, and no
+    wall row's either, for a wall row sums over fluid and wet walls only, and such a site is never wet (its
+    fluid-only density is zero). So leaving it out changes no sum but their order (REACH_TOL). All True for "all"."""
+    made = np.ones(len(x_wall), bool)
+    clearance = reach_clearance(scene)
+    if clearance is None or len(x_wall) == 0:
+        return made
+    lo, hi = reach_box(scene, clearance)
+    excess = np.maximum(np.maximum(lo - x_wall, x_wall - hi), 0.0)   # per axis, 0 inside the box
+    to_box = np.linalg.norm(excess, axis=1)
+    to_spray = np.maximum(scene.tank.hi[-1] - x_wall[:, -1], 0.0)    # above the rim
+    far = np.minimum(to_box, to_spray) >= SUPPORT * scene.h * (1.0 - REACH_TOL)
+    return made & ~(far & (kind_wall == Kind.WALL))
 
 
 def _lattice_sites(scene: Scene):
@@ -261,7 +325,8 @@ def _mirrored_half(scene: Scene) -> ParticleData:
         raise CapacityError(f"the scene has {int(keep.sum()):,} particles, above max_particles = "
                             f"{scene.numerics.max_particles:,}: use a coarser dx or raise Numerics.max_particles")
     return ParticleData(x=data.x[keep], kind=data.kind[keep], rho_ref=data.rho_ref[keep],
-                        rho_open=data.rho_open[keep], mass=data.mass, volume=data.volume, face=data.face[keep])
+                        rho_open=data.rho_open[keep], mass=data.mass, volume=data.volume, face=data.face[keep],
+                        left_out=data.left_out[data.left_out[:, 1] > level])
 
 
 def solid_spacing(lo, hi, dx):

@@ -93,6 +93,14 @@ REGISTRIES = (
         Method("fluid", "walls are PPE unknowns solved like fluid (the pressure flat inside the wall)",
                f"{ZHENG} Sec. 2.4"),
     )),
+    Registry("wall_particles", "which tank wall sites are made", "geometry.reachable_walls, outflow.WallReach", (
+        Method("reachable", "only those within 2h of where fluid may be: the tank less a quarter of the "
+                            "wall-contact margin from each walled face below the rim, anywhere above it; a site "
+                            "beyond has no part in any sum (the third layer and the far edges at h = 1.3 dx), and "
+                            "every step checks at r^n and r* that the fluid keeps that clearance (WallReachError)",
+               "taisph (docs/method.md, passive walls)"),
+        Method("all", "every lattice layer that covers the support 2h", f"{ZHENG} Sec. 2.4"),
+    )),
     Registry("wall_wet", "which extrapolated walls are unknowns", "pressure.classify", (
         Method("fluid", "every wall particle with a fluid neighbour", "taisph"),
         Method("contact", "plate particles only where water touches the plate: a dry plate reads 0, not suction "
@@ -164,7 +172,9 @@ RULES = (
     Rule("hydrostatic_consistency", "hydrostatic consistency", "sum_j c_ij rho0 g.x_ij added to fluid rows: "
          "exact hydrostatics beside the free surface", "taisph (docs/method.md)", "pressure.assemble"),
     Rule("wall_contact", "wall contact", "no fluid centre nearer than this * dx to a wall face: the part of "
-         "the approach that would pass it is removed", "taisph (docs/method.md)", "operators.wall_contact"),
+         "the approach that would pass it is removed, of the velocity and of the displacements no velocity "
+         "carries (the density correction's, shifting's)", "taisph (docs/method.md)",
+         "stabilisers.wall_contact"),
     Rule("plate_contact", "plate underside contact", "the same at a plate's underside", "taisph",
          "operators.wall_contact"),
     Rule("plate_top_contact", "plate top contact", "the same at a plate's top and side faces", "taisph",

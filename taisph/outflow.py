@@ -16,7 +16,7 @@ import warnings
 import numpy as np
 import taichi as ti
 
-from .errors import SprayWarning, WaterLossError
+from .errors import SprayWarning, WallReachError, WaterLossError
 from .kinds import Kind
 
 
@@ -86,6 +86,45 @@ class Outflow:
         return out
 
 
+@ti.data_oriented
+class WallReach:
+    """Numerics.wall_particles "reachable": the tank's wall sites beyond 2h of the reach box were not made
+    (taisph.geometry.reachable_walls), which holds only while every fluid particle below the rim keeps the
+    clearance from each walled face. `outside` counts those that do not, at the positions the step is at."""
+
+    def __init__(self, particles, scene, clearance: float):
+        from .geometry import reach_box   # set-up layer, numpy only
+
+        self.pt = particles
+        self.dim = scene.dim
+        self.clearance = float(clearance)
+        self.rim = float(scene.tank.hi[-1])
+        lo, hi = reach_box(scene, clearance)
+        big = 1e30   # the open sides (a mirror plane's, above the rim) as finite numbers for the kernel
+        self.lo = ti.Vector([max(float(c), -big) for c in lo])
+        self.hi = ti.Vector([min(float(c), big) for c in hi])
+        self.worst = ti.field(ti.i32, shape=())
+
+    @ti.kernel
+    def outside(self) -> ti.i32:
+        """The number of the scene's fluid particles below the rim outside the reach box; `worst` holds the
+        largest storage index among them (-1: none)."""
+        n = 0
+        self.worst[None] = -1
+        for i in range(self.pt.n[None]):
+            if self.pt.kind[i] == Kind.FLUID:
+                x = self.pt.x[i]
+                if x[self.dim - 1] < self.rim:
+                    out = 0
+                    for a in ti.static(range(self.dim)):
+                        if x[a] < self.lo[a] or x[a] > self.hi[a]:
+                            out = 1
+                    if out:
+                        n += 1
+                        ti.atomic_max(self.worst[None], i)
+        return n
+
+
 class SprayRecord:
     """The spray a run has taken out (`self.out`, set up by the stepper) and the rule that stops it: mixed into
     taisph.stepper.Stepper, whose outflow, grid and numerics it reads."""
@@ -118,6 +157,21 @@ class SprayRecord:
                                  f"Numerics.headroom, or the limit if that loss is acceptable)",
                                  step=step, time=time, out=total, **where)
         return n
+
+    def _check_reach(self, step: int, time: float, where: str):
+        """Stop with WallReachError where a fluid particle below the rim came nearer to a walled face than the
+        clearance the walls were made for (Numerics.wall_particles "reachable"; nothing to check for "all")."""
+        reach = self.reach
+        if reach is None:
+            return
+        n = int(reach.outside())
+        if n:
+            i = int(reach.worst[None])
+            raise WallReachError(f"{n} fluid particle(s) came nearer than {reach.clearance:.3g} m (a quarter of the "
+                                 f"wall-contact margin) to a walled face of the tank at {where}: the wall layers made "
+                                 f"under Numerics.wall_particles='reachable' assume that clearance (a leak through "
+                                 f"the contact rule, or a rule too weak for this flow; wall_particles='all' makes "
+                                 f"every layer)", step=step, time=time, **self._where(i))
 
     def out_summary(self) -> dict:
         """Spray taken out so far: {"out": particles, "out_fraction": of the water's mass}."""

@@ -9,14 +9,14 @@ import numpy as np
 import taichi as ti
 
 from .backend import ensure_init, release_free_memory
-from .geometry import build_particles, neighbours_per_particle
+from .geometry import build_particles, neighbours_per_particle, reach_clearance
 from .grid import CellGrid, PairList
 from .integrator import Integrator
 from .kernels import SUPPORT
 from .kinds import Kind
 from .mirror import Mirror, ghost_count
 from .operators import Operators
-from .outflow import Outflow
+from .outflow import Outflow, WallReach
 from .particles import Particles
 from .pressure import PressureSolver
 from .probes import ForceSampler, LineSampler, ProbeSampler
@@ -95,6 +95,9 @@ class StepParts:
         hi[-1] = spray_top + self.r_list
         self.grid = CellGrid(pt, lo, hi, self.r_list)
         self.outflow = Outflow(pt, scene, spray_top)
+        # Numerics.wall_particles "reachable": the clearance the walls were made for, checked every step
+        clearance = reach_clearance(scene)
+        self.reach = None if clearance is None else WallReach(pt, scene, clearance)
         self.n_fluid = int(data.n_fluid)
         # spray taken out (taisph.outflow): generation index, step, time, position and velocity as it left
         self.out = {"pid": np.zeros(0, np.int64), "step": np.zeros(0, np.int64), "t": np.zeros(0),

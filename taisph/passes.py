@@ -38,6 +38,7 @@ WRITES = {
     "wall_contact": ("acc",),
     "particle_contact": ("acc",),
     "corrector": ("x", "v"),
+    "wall_contact_displacement": (),
     "displace": ("x",),
     "damp": ("v",),
     "shift": ("x", "acc"),

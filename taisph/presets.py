@@ -89,7 +89,7 @@ PRESETS = {
         settings=dict(_EQ11, density_relaxation=1.0, pressure_gradient="symmetric", wall_rows="fluid",
                       predictor="full", shifting=0.0, wall_contact=0.0, plate_contact=0.0, plate_top_contact=0.0,
                       particle_contact=0.0, artificial_viscosity=0.0, hydrostatic_consistency=False,
-                      position_update="trapezoid"),
+                      position_update="trapezoid", wall_particles="all"),
         scene_settings={},
     ),
 }

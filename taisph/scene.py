@@ -335,7 +335,8 @@ def _as_run(numerics: dict) -> dict:
     contact margin at a plate, files without `plate_top_contact` held every plate face with that one margin,
     files without `speed_limit` had no speed limit (the history: docs/stability.md, plate impact), and files
     without `surface_pressure` held the free surface at p = 0, files without `cg_stop` stopped CG on the
-    relative residual alone, and files without `laplacian` solved Shao's."""
+    relative residual alone, files without `laplacian` solved Shao's, and files without `wall_particles` made
+    every wall layer."""
     numerics = resolve_aliases(numerics)   # files written before a field was renamed
     if "plate_contact" not in numerics:
         numerics["plate_contact"] = numerics.get("wall_contact", Numerics.wall_contact)
@@ -344,6 +345,7 @@ def _as_run(numerics: dict) -> dict:
     numerics.setdefault("surface_pressure", "zero")
     numerics.setdefault("cg_stop", "relative")
     numerics.setdefault("laplacian", "shao")
+    numerics.setdefault("wall_particles", "all")
     numerics.setdefault("preset", CUSTOM_PRESET)   # files written before presets existed
     return numerics
 
@@ -364,7 +366,8 @@ NUMERICS_GROUPS = {
                  "cg_max_iter", "cg_preconditioner", "pressure_guess", "isolated_water"),
     "surface": ("free_surface", "free_surface_ratio", "free_surface_sure_ratio", "surface_pressure",
                 "divergence_threshold"),
-    "walls": ("wall_rows", "wall_wet", "wall_wet_ratio", "wall_contact", "plate_contact", "plate_top_contact"),
+    "walls": ("wall_rows", "wall_wet", "wall_wet_ratio", "wall_contact", "plate_contact", "plate_top_contact",
+              "wall_particles"),
     "stabilisers": ("shifting", "shifting_speed", "artificial_viscosity", "particle_contact"),
     "memory": ("skin_factor", "neighbour_list", "max_particles", "max_neighbours", "pair_room", "mirror_room",
                "headroom"),
@@ -467,6 +470,8 @@ class Numerics:
     #                                     water on the plate, which pressure alone let through a plate two layers
     #                                     thick (docs/stability.md, plate impact); a 2-layer plate's lower
     #                                     edges count as underside
+    wall_particles: str = "reachable"   # tank wall sites made: "reachable" (within 2h of where fluid held off
+    #                                     the faces by wall_contact may be; geometry.reachable_walls) or "all"
     particle_contact: float = 0.0       # two fluid centres nearer than this * dx stop approaching (0: off;
     #                                     operators.particle_contact, the collision rule of MPS codes)
     position_update: str = "trapezoid"  # "trapezoid" (Eq. 15) or "euler" (r^{n+1} = r^n + dt u^{n+1})
@@ -584,6 +589,12 @@ class Numerics:
         if not (isinstance(self.wall_contact, (int, float)) and 0 <= self.wall_contact < 0.5):
             raise ValueError(f"Numerics.wall_contact={self.wall_contact!r} must be in [0, 0.5) (a fraction of dx; "
                              f"0 turns the no-penetration constraint off, 0.5 would hold water resting on a wall)")
+        if self.wall_particles == "reachable" and (self.wall_rows != "extrapolated" or not self.wall_contact > 0):
+            raise ValueError("wall_particles='reachable' leaves out the wall layers that fluid held off the faces by "
+                             "the contact rule cannot reach: it needs wall_contact > 0 and wall_rows='extrapolated' "
+                             f"(got wall_contact={self.wall_contact!r}, wall_rows={self.wall_rows!r}); with the "
+                             "walls solved like fluid or no contact rule, every layer takes part: choose "
+                             "wall_particles='all'")
         for name in ("plate_contact", "plate_top_contact"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0 <= value < 0.5):

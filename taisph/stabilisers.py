@@ -6,6 +6,7 @@ through the acceleration (contact) or the positions (shifting), after the pressu
 
 import taichi as ti
 
+from .grid import _absent
 from .kernels import EPS_R, grad_w_cubic
 from .kinds import Kind
 
@@ -16,6 +17,7 @@ class Stabilisers:
         """The kernel's constants and the particles come from the step's Operators."""
         self.pt, self.dim, self.h, self.h_inv = ops.pt, ops.dim, ops.h, ops.h_inv
         self.a_d, self.mass, self.rho0 = ops.a_d, ops.mass, ops.rho0
+        self.shift_held = ti.field(ti.i32, shape=())   # particles whose shift the contact margins held
 
     @ti.kernel
     def wall_contact(self, pairs: ti.template(), dt: float, margin: float, plate_margin: float,
@@ -39,24 +41,50 @@ class Stabilisers:
         held = 0
         for i in range(self.pt.rows[None]):
             if self.pt.kind[i] == Kind.FLUID:
-                u = self.pt.v[i] + dt * self.pt.acc[i]
-                du = ti.Vector.zero(float, self.dim)
-                xi = self.pt.x[i]
-                for _ in range(self.dim):
-                    ctx = ti.Struct(xi=xi, u=u + du, dt=dt, margin=margin, plate_margin=plate_margin,
-                                    plate_top_margin=plate_top_margin, best=0.0,
-                                    best_n=ti.Vector.zero(float, self.dim))
-                    pairs.walk(i, self._contact_pair, ctx)
-                    if ctx.best > 0.0:
-                        du += ctx.best * ctx.best_n
+                du = self._hold(pairs, i, self.pt.v[i] + dt * self.pt.acc[i], dt, margin, plate_margin,
+                                plate_top_margin, self.pt.v)
                 if du.norm() > 0.0:
                     self.pt.acc[i] += du / dt
                     held += 1
         return held
 
+    @ti.kernel
+    def wall_contact_displacement(self, pairs: ti.template(), dr: ti.template(), margin: float,
+                                  plate_margin: float, plate_top_margin: float) -> ti.i32:
+        """The same rule for a displacement of positions (the density correction of source "projection",
+        added to r^{n+1} after the corrector, x = r^{n+1}): the part of dr_i towards a face that would take i past
+        its margin, max(0, -dr.n - (gap - margin)), is removed from dr. Without it the correction, which no
+        velocity carries, crept a particle into the dam break's wall by 0.003 dx a step, from the margin 0.4 dx
+        to 0.07 dx (docs/stability.md). Returns the number of fluid particles so held."""
+        held = 0
+        for i in range(self.pt.rows[None]):
+            if self.pt.kind[i] == Kind.FLUID:
+                dd = self._hold(pairs, i, dr[i], 1.0, margin, plate_margin, plate_top_margin, None)
+                if dd.norm() > 0.0:
+                    dr[i] += dd
+                    held += 1
+        return held
+
     @ti.func
-    def _contact_pair(self, i, j, k, ctx: ti.template()):
-        """Wall neighbour j's face: the largest excess approach speed of one pass of wall_contact."""
+    def _hold(self, pairs: ti.template(), i, u, dt, margin, plate_margin, plate_top_margin,
+              motion: ti.template()):
+        """The change of u (a velocity over dt, or a displacement with dt = 1) that holds fluid particle i at its
+        faces' margins: `dim` order-free passes (wall_contact). `motion`: the walls' own velocities, or None
+        where they do not move (a displacement of the fluid's positions alone)."""
+        du = ti.Vector.zero(float, self.dim)
+        xi = self.pt.x[i]
+        for _ in range(self.dim):
+            ctx = ti.Struct(xi=xi, u=u + du, dt=dt, margin=margin, plate_margin=plate_margin,
+                            plate_top_margin=plate_top_margin, best=0.0, best_n=ti.Vector.zero(float, self.dim))
+            pairs.walk(i, self._contact_pair, ctx, motion)
+            if ctx.best > 0.0:
+                du += ctx.best * ctx.best_n
+        return du
+
+    @ti.func
+    def _contact_pair(self, i, j, k, ctx: ti.template(), motion: ti.template() = None):
+        """Wall neighbour j's face: the largest excess approach speed of one pass of wall_contact (the wall's own
+        velocity in `motion`; None: at rest)."""
         kj = self.pt.kind[j]
         f = ti.Vector.zero(float, self.dim)
         if kj != Kind.FLUID:  # a fluid neighbour has no face: skip its read and norm
@@ -72,7 +100,10 @@ class Stabilisers:
             ahead = (ctx.xi - self.pt.x[j]).dot(n)
             if m > 0.0 and ahead > 0.0:  # not behind the particle: below a thin plate's top layer
                 gap = ahead - depth
-                excess = -(ctx.u - self.pt.v[j]).dot(n) - ti.max(gap - m, 0.0) / ctx.dt
+                rel = ctx.u
+                if ti.static(not _absent(motion)):
+                    rel = ctx.u - motion[j]
+                excess = -rel.dot(n) - ti.max(gap - m, 0.0) / ctx.dt
                 if excess > ctx.best:
                     ctx.best = excess
                     ctx.best_n = n
@@ -113,14 +144,21 @@ class Stabilisers:
                     ctx.d += 0.5 * excess * n
 
     @ti.kernel
-    def shift(self, pairs: ti.template(), coef: float, dt: float, floor: float) -> float:
+    def shift(self, pairs: ti.template(), coef: float, dt: float, floor: float, margin: float,
+              plate_margin: float, plate_top_margin: float) -> float:
         """Fickian particle shifting (Lind et al. 2012; D = coef h |u_i| dt after Skillen et al. 2013):
         dr_i = -D grad C_i, grad C_i = sum_j V_j grad W_ij, the tangential part only at and next to the free
         surface (Khayyer et al. 2017). |u_i| counts as no less than `floor` (m/s, Numerics.shifting_speed), so that
         shifting also acts on water at rest, at a rate per second that does not depend on dt: it is what restores
         the odd-even row modes that neither the divergence nor the density sees to first order (source
-        "projection", docs/stability.md). Fluid positions move by dr_i; returns the largest |dr_i|."""
+        "projection", docs/stability.md). The part of dr_i towards a wall face that would take i past its contact
+        margin (wall_contact's, the margins in m; all 0: none) is removed, as for the density correction's
+        displacement: without it shifting crept a particle of the 3D dam break towards the far wall by 0.003 dx a
+        step, to 0.087 dx of its face (docs/stability.md). Fluid positions move by dr_i; returns the largest
+        |dr_i|, and the particles so held in `shift_held`."""
         dmax = 0.0
+        self.shift_held[None] = 0
+        hold = margin > 0.0 or plate_margin > 0.0 or plate_top_margin > 0.0
         for i in range(self.pt.rows[None]):
             self.pt.acc[i] = ti.Vector.zero(float, self.dim)
             if self.pt.kind[i] == Kind.FLUID:
@@ -134,6 +172,11 @@ class Stabilisers:
                     if nrm > 0:
                         n = gc / nrm
                         dr -= dr.dot(n) * n
+                if hold:
+                    dd = self._hold(pairs, i, dr, 1.0, margin, plate_margin, plate_top_margin, None)
+                    if dd.norm() > 0.0:
+                        dr += dd
+                        ti.atomic_add(self.shift_held[None], 1)
                 self.pt.acc[i] = dr
                 ti.atomic_max(dmax, dr.norm())
         for i in range(self.pt.rows[None]):

@@ -310,7 +310,7 @@ def shifting_cost(*, n: int = 40, T: float = 1.0, steps: int = 40) -> dict:
         stats = sim.step()
         ti.sync()
         c0 = _time.perf_counter()
-        sim.stab.shift(sim.candidates, 0.0, stats["dt"], 0.0)
+        sim.stab.shift(sim.candidates, 0.0, stats["dt"], 0.0, 0.0, 0.0, 0.0)
         ti.sync()
         shift_ms.append(1e3 * (_time.perf_counter() - c0))
         step_ms.append(1e3 * stats["elapsed_step"])

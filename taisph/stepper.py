@@ -110,8 +110,9 @@ class Stepper(StepParts, PassRunner, SprayRecord, StepGuards):
         mirror = self.ghosts
         folded = mirror.drop()
         n_out = self._take_out_spray(k, t)
-        self.grid.bin(k, t)
+        self.grid.bin(k, t)   # a particle outside the grid leaked: ParticleEscapeError, before the reach check
         self.grid.reorder()
+        self._check_reach(k, t, "r^n")
         if self.mirror is not None:
             mirror.make(k, t)
             self.grid.bin(k, t)
@@ -131,6 +132,7 @@ class Stepper(StepParts, PassRunner, SprayRecord, StepGuards):
         fraction = PREDICTOR_FRACTION[self.scene.numerics.predictor]
         dmax = run(self.integ, "predictor", dt, fraction)
         self._check_finite(k, t, "predictor")
+        self._check_reach(k, t, "r* (after the predictor)")
         if self.motion is not None:  # the paddle at t^{n+1} for the projection
             dmax = max(dmax, run(self, "_move_paddle", t + dt))
         ti.sync()
@@ -218,15 +220,17 @@ class Stepper(StepParts, PassRunner, SprayRecord, StepGuards):
             run(ppe, "restore_pressure")
         run(ops, "pressure_acceleration", self.pairs)
         held = 0
-        if num.wall_contact > 0 or num.plate_contact > 0 or num.plate_top_contact > 0:
-            held = int(run(self.stab, "wall_contact", self.pairs, dt, num.wall_contact * self.scene.dx,
-                           num.plate_contact * self.scene.dx, num.plate_top_contact * self.scene.dx))
+        margins = [f * self.scene.dx for f in (num.wall_contact, num.plate_contact, num.plate_top_contact)]   # m
+        if any(m > 0 for m in margins):
+            held = int(run(self.stab, "wall_contact", self.pairs, dt, *margins))
         pheld = 0
         if self.contact_du is not None:   # reads its neighbours' accelerations: the ghosts' are synced
             pheld = int(run(self.stab, "particle_contact", self.pairs, dt, num.particle_contact * self.scene.dx,
                             self.contact_du))
         run(integ, "corrector", dt)
         if self.dr is not None:
+            if any(m > 0 for m in margins):   # the density correction's displacement, held like the velocity
+                held += int(run(self.stab, "wall_contact_displacement", self.pairs, self.dr, *margins))
             run(integ, "displace", self.dr)
         self._check_finite(k, t + dt, "corrector")
         if self.scene.damping is not None:
@@ -237,9 +241,10 @@ class Stepper(StepParts, PassRunner, SprayRecord, StepGuards):
         self._u_max = integ.max_speed()
         self.samples["gauges"] = self.gauges.sample()
         self._check_gauges(k, t + dt)
-        if num.shifting > 0:
+        if num.shifting > 0:   # held at the wall-contact margins like the density correction's displacement
             run(self.stab, "shift", self.candidates, num.shifting, dt,
-                num.shifting_speed * math.sqrt(self.scene.material.g * self.h))
+                num.shifting_speed * math.sqrt(self.scene.material.g * self.h), *margins)
+            held += int(self.stab.shift_held[None])
         ti.sync()
         return p_big, held, pheld, density_cg
 

@@ -177,6 +177,47 @@ def test_wall_contact_is_order_free_at_a_corner_and_plates_have_their_own_margin
         np.testing.assert_allclose(u[fluid], expected, atol=1e-12)
 
 
+def test_a_displacement_no_velocity_carries_is_held_at_the_margin_too():
+    """The density correction's displacement (wall_contact_displacement) and shifting (shift) move positions
+    after the corrector: a fluid particle 0.5 dx over a bed face displaced by (0.3, -0.2) dx keeps its
+    tangential part and goes down only to the 0.4 dx margin, (0.3, -0.1) dx; displaced away from the bed,
+    or with every margin 0, it moves freely. Without the hold the displacement crept particles into the walls
+    (docs/stability.md, the creep into the walls)."""
+    dx, margin = 0.1, 0.04
+    x = np.array([[0.0, 0.05], [0.0, -0.05]])
+    face = np.array([[0.0, 0.0], [0.0, 0.05]])
+    for d, margins, expect in (((0.03, -0.02), (margin, 0.0, 0.0), (0.03, -0.01)),
+                               ((0.03, 0.02), (margin, 0.0, 0.0), (0.03, 0.02)),
+                               ((0.03, -0.02), (0.0, 0.0, 0.0), (0.03, -0.02))):
+        pt, grid, pairs, data, h = particle_set(x, kind=[Kind.FLUID, Kind.WALL], dx=dx, face=face)
+        ops = stabilisers(pt, h, data.mass)
+        dr = ti.Vector.field(2, float, shape=pt.capacity)
+        dr.from_numpy(np.array([d, (0.0, 0.0)] + [(0.0, 0.0)] * (pt.capacity - 2)))
+        held = ops.wall_contact_displacement(pairs, dr, *margins)
+        assert held == int(expect != d)
+        np.testing.assert_allclose(dr.to_numpy()[0], expect, atol=1e-15)
+    # shifting: a particle beside the bed (its face at y = 0; the wall particle far enough under it to leave
+    # the neighbour above the larger kernel gradient) is shifted down, past the margin
+    pt, grid, pairs, data, h = particle_set(np.array([[0.0, 0.045], [0.0, -0.2], [0.0, 0.09]]),
+                                            kind=[Kind.FLUID, Kind.WALL, Kind.FLUID], dx=dx,
+                                            face=np.array([[0.0, 0.0], [0.0, 0.2], [0.0, 0.0]]))
+    ops = stabilisers(pt, h, data.mass)
+    pt.set_by_pid("v", np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]))
+    pt.unknown.fill(1)   # inside the water: the whole shift, not its tangential part
+    free = ops.shift(pairs, 4.0, 0.01, 10.0, 0.0, 0.0, 0.0)
+    dy_free = pt.get_by_pid("x")[0, 1] - 0.045
+    assert free > 0 and 0.045 + dy_free < margin            # shifting alone takes it past the 0.04 m margin
+    pt, grid, pairs, data, h = particle_set(np.array([[0.0, 0.045], [0.0, -0.2], [0.0, 0.09]]),
+                                            kind=[Kind.FLUID, Kind.WALL, Kind.FLUID], dx=dx,
+                                            face=np.array([[0.0, 0.0], [0.0, 0.2], [0.0, 0.0]]))
+    ops = stabilisers(pt, h, data.mass)
+    pt.set_by_pid("v", np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]))
+    pt.unknown.fill(1)
+    ops.shift(pairs, 4.0, 0.01, 10.0, margin, 0.0, 0.0)
+    assert int(ops.shift_held[None]) == 1
+    assert pt.get_by_pid("x")[0, 1] == pytest.approx(margin, abs=1e-15)
+
+
 @pytest.mark.parametrize("normal, underside", [
     ((0.0, -1.0), True), ((-1.0, -1.0), True), ((-1.0, 0.0), False), ((-1.0, -0.2), False), ((0.0, 1.0), False),
     ((1.0, 1.0), False), ((0.0, 0.0, -1.0), True), ((-1.0, 0.0, -0.66), True), ((0.0, -1.0, 0.0), False),
