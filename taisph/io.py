@@ -6,7 +6,8 @@ Layout (all SI):
                       snapshot_every (s, NaN: no snapshots)
     /steps/<column>   one row per step: step, t, dt, cg_iters, cg_residual, n_unknown, max_speed,
                       L_fallbacks, pair_fallbacks, rebuilds, wall_held (fluid particles the no-penetration
-                      constraint held off a wall), cg_tolerance (the relative residual the pressure solve
+                      constraint held off a wall: in velocity, in the density correction's displacement
+                      and in shifting's, each counted), cg_tolerance (the relative residual the pressure solve
                       stopped at), laplacian_solves, laplacian_residual and laplacian_kept_out
                       (Numerics.laplacian "first_order": the deferred correction's solves, its consistent
                       residual over ||b||, the fluid rows it left uncorrected, consistency.KAPPA_MAX; 1, 0
