@@ -181,9 +181,9 @@ REACH_TOL = 1e-9
 
 def reach_clearance(scene: Scene) -> float | None:
     """Numerics.wall_particles "reachable": the clearance (m) that fluid keeps from every walled face of the
-    tank below its rim, a quarter of the contact rule's margin (the rule holds centres at wall_contact dx; at an
-    impact they were measured to dip to half of it, docs/performance.md; the run checks this clearance at r^n
-    and r*: taisph.outflow.WallReach). With the default margin 0.4 dx and h = 1.3 dx it is 0.1 dx, where the
+    tank below its rim, a quarter of the contact rule's margin (the rule holds centres at wall_contact dx, r*
+    comes nearer; docs/stability.md, the creep into the walls; the run checks this clearance at r^n and r*:
+    taisph.outflow.WallReach). With the default margin 0.4 dx and h = 1.3 dx it is 0.1 dx, where the
     third layer (2.5 dx under the face) is 2h from the nearest fluid. None for "all": every layer is made."""
     num = scene.numerics
     if num.wall_particles != "reachable":

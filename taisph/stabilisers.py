@@ -53,9 +53,9 @@ class Stabilisers:
                                   plate_margin: float, plate_top_margin: float) -> ti.i32:
         """The same rule for a displacement of positions (the density correction of source "projection",
         added to r^{n+1} after the corrector, x = r^{n+1}): the part of dr_i towards a face that would take i past
-        its margin, max(0, -dr.n - (gap - margin)), is removed from dr. Without it the correction, which no
-        velocity carries, crept a particle into the dam break's wall by 0.003 dx a step, from the margin 0.4 dx
-        to 0.07 dx (docs/stability.md). Returns the number of fluid particles so held."""
+        its margin, max(0, -dr.n - (gap - margin)), is removed from dr: no velocity carries that displacement,
+        so the velocity's rule cannot hold it (docs/stability.md, the creep into the walls). Returns the number
+        of fluid particles so held."""
         held = 0
         for i in range(self.pt.rows[None]):
             if self.pt.kind[i] == Kind.FLUID:
@@ -153,9 +153,8 @@ class Stabilisers:
         the odd-even row modes that neither the divergence nor the density sees to first order (source
         "projection", docs/stability.md). The part of dr_i towards a wall face that would take i past its contact
         margin (wall_contact's, the margins in m; all 0: none) is removed, as for the density correction's
-        displacement: without it shifting crept a particle of the 3D dam break towards the far wall by 0.003 dx a
-        step, to 0.087 dx of its face (docs/stability.md). Fluid positions move by dr_i; returns the largest
-        |dr_i|, and the particles so held in `shift_held`."""
+        displacement (docs/stability.md, the creep into the walls). Fluid positions move by dr_i; returns the
+        largest |dr_i|, and the particles so held in `shift_held`."""
         dmax = 0.0
         self.shift_held[None] = 0
         hold = margin > 0.0 or plate_margin > 0.0 or plate_top_margin > 0.0
