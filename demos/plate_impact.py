@@ -98,9 +98,13 @@ def build(a, variant):
     import warnings
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
+        # the standard variant's water does not keep the contact margin (at dx = 0.1 m it came within 0.1 dx of
+        # the side wall at 2.8 s, WallReachError with the default): it runs with every wall layer
+        # (docs/stability.md, the creep into the walls)
+        walls = dict(wall_particles="all") if variant == "standard" else {}
         scene = scenes.plate_impact(dim=3, dx=a.dx, t_end=a.t_end, width=a.width, symmetry=a.symmetry,
                                     ramp_periods=a.ramp, plate_x=a.plate_x, working_length=a.working_length,
-                                    variant=variant, preset=a.preset, cg_preconditioner=a.preconditioner)
+                                    variant=variant, preset=a.preset, cg_preconditioner=a.preconditioner, **walls)
     return scene, [str(w.message) for w in caught]
 
 

@@ -227,16 +227,12 @@ def test_a_dry_plate_reads_nothing_before_the_first_wave_can_reach_it(preset, va
 
 
 @pytest.mark.slow(seconds=15)  # long: the slow suite
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="a plate touching still water reads +0.18 rho0 g dx/2 at dx = 0.05 m with the plate's "
-                   "numerics (projection, the surface held at rho0 g dx/2; -0.53 with p = 0 there, -0.95 with "
-                   "density_source): "
-                   "the scene is not at rest, water squirts from under the lid's ends at 0.2-0.5 m/s "
-                   "(docs/stability.md, the free surface half a spacing down)")
 def test_a_lid_resting_on_still_water_reads_no_load():
     """A plate (SolidBox) 0.4 m long laid on 0.4 m of still water (its first layer dx above the top row, the
     resting distance), contact walls as in plate_impact: at rest the load on its underside is zero, so its
-    sensor should read within 10 % of rho g dx/2 of zero."""
+    sensor should read within 10 % of rho g dx/2 of zero. It reads 0.07 since the contact rule holds the
+    density correction's and shifting's displacements (0.14 before, an xfail); the water is still not at rest,
+    it squirts from under the lid's ends at up to 0.47 m/s (docs/stability.md, the creep into the walls)."""
     import taisph
     from taisph import FluidBlock, Numerics, Scene, Sensor, SolidBox, Tank
     dx, d = 0.05, 0.4
