@@ -10,6 +10,7 @@ particles.
 """
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -248,9 +249,7 @@ def main(sizes=(50_000, 231_000), steps: int = 10, as_json: bool = False,
     backend = ensure_init()
     bw = memory_copy_bandwidth()
     out = []
-    cases = [(n, pc, nl, cs, wp) for n in sizes for pc in preconditioners for nl in neighbour_lists
-             for cs in cg_stops for wp in wall_particles]
-    for n, pc, nl, cs, wp in cases:
+    for n, pc, nl, cs, wp in itertools.product(sizes, preconditioners, neighbour_lists, cg_stops, wall_particles):
         r = run_case(int(n), steps, preconditioner=pc, neighbour_list=nl, profile=profile, cg_stop=cs,
                      wall_particles=wp)
         r["copy_bandwidth_gb_s"] = bw / 1e9

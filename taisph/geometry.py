@@ -210,16 +210,15 @@ def reachable_walls(scene: Scene, x_wall: np.ndarray, kind_wall: np.ndarray) -> 
     grad W = 0 with every fluid particle that keeps that clearance: it enters no fluid row's sum, and no
     wall row's either, for a wall row sums over fluid and wet walls only, and such a site is never wet (its
     fluid-only density is zero). So leaving it out changes no sum but their order (REACH_TOL). All True for "all"."""
-    made = np.ones(len(x_wall), bool)
     clearance = reach_clearance(scene)
     if clearance is None or len(x_wall) == 0:
-        return made
+        return np.ones(len(x_wall), bool)
     lo, hi = reach_box(scene, clearance)
     excess = np.maximum(np.maximum(lo - x_wall, x_wall - hi), 0.0)   # per axis, 0 inside the box
     to_box = np.linalg.norm(excess, axis=1)
     to_spray = np.maximum(scene.tank.hi[-1] - x_wall[:, -1], 0.0)    # above the rim
     far = np.minimum(to_box, to_spray) >= SUPPORT * scene.h * (1.0 - REACH_TOL)
-    return made & ~(far & (kind_wall == Kind.WALL))
+    return ~(far & (kind_wall == Kind.WALL))
 
 
 def _lattice_sites(scene: Scene):

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import NonFiniteError, PressureSolveError, ResultError, RunawayError, TimeStepCollapseError
+from .errors import (NonFiniteError, PressureSolveError, ResultError, RunawayError, TimeStepCollapseError,
+                     WallReachError)
 from .integrator import time_step
 from .kinds import Kind
 
@@ -91,6 +92,21 @@ class StepGuards:
             raise ResultError(f"gauge {self.gauges.names[b]!r} read {g[b]:.6g} m, outside the domain "
                               f"[{lo:.6g}, {hi:.6g}] m", step=step, time=time, sample=self.gauges.names[b])
 
+
+    def _check_reach(self, step: int, time: float, where: str):
+        """Stop with WallReachError where a fluid particle below the rim came nearer to a walled face than the
+        clearance the walls were made for (Numerics.wall_particles "reachable"; nothing to check for "all")."""
+        reach = self.reach
+        if reach is None:
+            return
+        n = int(reach.outside())
+        if n:
+            i = int(reach.worst[None])
+            raise WallReachError(f"{n} fluid particle(s) came nearer than {reach.clearance:.3g} m (a quarter of the "
+                                 f"wall-contact margin) to a walled face of the tank at {where}: the wall layers made "
+                                 f"under Numerics.wall_particles='reachable' assume that clearance (a leak through "
+                                 f"the contact rule, or a rule too weak for this flow; wall_particles='all' makes "
+                                 f"every layer)", step=step, time=time, **self._where(i))
 
     def _check_dt(self, dt: float, step: int, time: float):
         """Stop a run with a runaway particle: one faster than Numerics.speed_limit (RunawayError), or one that

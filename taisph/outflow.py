@@ -16,7 +16,8 @@ import warnings
 import numpy as np
 import taichi as ti
 
-from .errors import SprayWarning, WallReachError, WaterLossError
+from .errors import SprayWarning, WaterLossError
+from .geometry import reach_box
 from .kinds import Kind
 
 
@@ -93,8 +94,6 @@ class WallReach:
     clearance from each walled face. `outside` counts those that do not, at the positions the step is at."""
 
     def __init__(self, particles, scene, clearance: float):
-        from .geometry import reach_box   # set-up layer, numpy only
-
         self.pt = particles
         self.dim = scene.dim
         self.clearance = float(clearance)
@@ -157,21 +156,6 @@ class SprayRecord:
                                  f"Numerics.headroom, or the limit if that loss is acceptable)",
                                  step=step, time=time, out=total, **where)
         return n
-
-    def _check_reach(self, step: int, time: float, where: str):
-        """Stop with WallReachError where a fluid particle below the rim came nearer to a walled face than the
-        clearance the walls were made for (Numerics.wall_particles "reachable"; nothing to check for "all")."""
-        reach = self.reach
-        if reach is None:
-            return
-        n = int(reach.outside())
-        if n:
-            i = int(reach.worst[None])
-            raise WallReachError(f"{n} fluid particle(s) came nearer than {reach.clearance:.3g} m (a quarter of the "
-                                 f"wall-contact margin) to a walled face of the tank at {where}: the wall layers made "
-                                 f"under Numerics.wall_particles='reachable' assume that clearance (a leak through "
-                                 f"the contact rule, or a rule too weak for this flow; wall_particles='all' makes "
-                                 f"every layer)", step=step, time=time, **self._where(i))
 
     def out_summary(self) -> dict:
         """Spray taken out so far: {"out": particles, "out_fraction": of the water's mass}."""

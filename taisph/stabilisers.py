@@ -17,7 +17,6 @@ class Stabilisers:
         """The kernel's constants and the particles come from the step's Operators."""
         self.pt, self.dim, self.h, self.h_inv = ops.pt, ops.dim, ops.h, ops.h_inv
         self.a_d, self.mass, self.rho0 = ops.a_d, ops.mass, ops.rho0
-        self.shift_held = ti.field(ti.i32, shape=())   # particles whose shift the contact margins held
 
     @ti.kernel
     def wall_contact(self, pairs: ti.template(), dt: float, margin: float, plate_margin: float,
@@ -145,7 +144,7 @@ class Stabilisers:
 
     @ti.kernel
     def shift(self, pairs: ti.template(), coef: float, dt: float, floor: float, margin: float,
-              plate_margin: float, plate_top_margin: float) -> float:
+              plate_margin: float, plate_top_margin: float) -> ti.i32:
         """Fickian particle shifting (Lind et al. 2012; D = coef h |u_i| dt after Skillen et al. 2013):
         dr_i = -D grad C_i, grad C_i = sum_j V_j grad W_ij, the tangential part only at and next to the free
         surface (Khayyer et al. 2017). |u_i| counts as no less than `floor` (m/s, Numerics.shifting_speed), so that
@@ -154,9 +153,8 @@ class Stabilisers:
         "projection", docs/stability.md). The part of dr_i towards a wall face that would take i past its contact
         margin (wall_contact's, the margins in m; all 0: none) is removed, as for the density correction's
         displacement (docs/stability.md, the creep into the walls). Fluid positions move by dr_i; returns the
-        largest |dr_i|, and the particles so held in `shift_held`."""
-        dmax = 0.0
-        self.shift_held[None] = 0
+        number of fluid particles so held, as wall_contact does."""
+        held = 0
         hold = margin > 0.0 or plate_margin > 0.0 or plate_top_margin > 0.0
         for i in range(self.pt.rows[None]):
             self.pt.acc[i] = ti.Vector.zero(float, self.dim)
@@ -175,12 +173,11 @@ class Stabilisers:
                     dd = self._hold(pairs, i, dr, 1.0, margin, plate_margin, plate_top_margin, None)
                     if dd.norm() > 0.0:
                         dr += dd
-                        ti.atomic_add(self.shift_held[None], 1)
+                        held += 1
                 self.pt.acc[i] = dr
-                ti.atomic_max(dmax, dr.norm())
         for i in range(self.pt.rows[None]):
             self.pt.x[i] += self.pt.acc[i]
-        return dmax
+        return held
 
     @ti.func
     def _shift_pair(self, i, j, k, ctx: ti.template()):

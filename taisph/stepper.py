@@ -221,7 +221,8 @@ class Stepper(StepParts, PassRunner, SprayRecord, StepGuards):
         run(ops, "pressure_acceleration", self.pairs)
         held = 0
         margins = [f * self.scene.dx for f in (num.wall_contact, num.plate_contact, num.plate_top_contact)]   # m
-        if any(m > 0 for m in margins):
+        holds = any(m > 0 for m in margins)   # the contact rule: velocity, then the displacements no velocity carries
+        if holds:
             held = int(run(self.stab, "wall_contact", self.pairs, dt, *margins))
         pheld = 0
         if self.contact_du is not None:   # reads its neighbours' accelerations: the ghosts' are synced
@@ -229,7 +230,7 @@ class Stepper(StepParts, PassRunner, SprayRecord, StepGuards):
                             self.contact_du))
         run(integ, "corrector", dt)
         if self.dr is not None:
-            if any(m > 0 for m in margins):   # the density correction's displacement, held like the velocity
+            if holds:   # the density correction's displacement
                 held += int(run(self.stab, "wall_contact_displacement", self.pairs, self.dr, *margins))
             run(integ, "displace", self.dr)
         self._check_finite(k, t + dt, "corrector")
@@ -241,10 +242,9 @@ class Stepper(StepParts, PassRunner, SprayRecord, StepGuards):
         self._u_max = integ.max_speed()
         self.samples["gauges"] = self.gauges.sample()
         self._check_gauges(k, t + dt)
-        if num.shifting > 0:   # held at the wall-contact margins like the density correction's displacement
-            run(self.stab, "shift", self.candidates, num.shifting, dt,
-                num.shifting_speed * math.sqrt(self.scene.material.g * self.h), *margins)
-            held += int(self.stab.shift_held[None])
+        if num.shifting > 0:   # held at the same margins (all 0: not held)
+            held += int(run(self.stab, "shift", self.candidates, num.shifting, dt,
+                            num.shifting_speed * math.sqrt(self.scene.material.g * self.h), *margins))
         ti.sync()
         return p_big, held, pheld, density_cg
 

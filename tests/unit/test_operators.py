@@ -197,25 +197,21 @@ def test_a_displacement_no_velocity_carries_is_held_at_the_margin_too():
         assert held == int(expect != d)
         np.testing.assert_allclose(dr.to_numpy()[0], expect, atol=1e-15)
     # shifting: a particle beside the bed (its face at y = 0; the wall particle far enough under it to leave
-    # the neighbour above the larger kernel gradient) is shifted down, past the margin
-    pt, grid, pairs, data, h = particle_set(np.array([[0.0, 0.045], [0.0, -0.2], [0.0, 0.09]]),
-                                            kind=[Kind.FLUID, Kind.WALL, Kind.FLUID], dx=dx,
-                                            face=np.array([[0.0, 0.0], [0.0, 0.2], [0.0, 0.0]]))
-    ops = stabilisers(pt, h, data.mass)
-    pt.set_by_pid("v", np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]))
-    pt.unknown.fill(1)   # inside the water: the whole shift, not its tangential part
-    free = ops.shift(pairs, 4.0, 0.01, 10.0, 0.0, 0.0, 0.0)
-    dy_free = pt.get_by_pid("x")[0, 1] - 0.045
-    assert free > 0 and 0.045 + dy_free < margin            # shifting alone takes it past the 0.04 m margin
-    pt, grid, pairs, data, h = particle_set(np.array([[0.0, 0.045], [0.0, -0.2], [0.0, 0.09]]),
-                                            kind=[Kind.FLUID, Kind.WALL, Kind.FLUID], dx=dx,
-                                            face=np.array([[0.0, 0.0], [0.0, 0.2], [0.0, 0.0]]))
-    ops = stabilisers(pt, h, data.mass)
-    pt.set_by_pid("v", np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]))
-    pt.unknown.fill(1)
-    ops.shift(pairs, 4.0, 0.01, 10.0, margin, 0.0, 0.0)
-    assert int(ops.shift_held[None]) == 1
-    assert pt.get_by_pid("x")[0, 1] == pytest.approx(margin, abs=1e-15)
+    # the neighbour above the larger kernel gradient) is shifted down: past the margin without the hold, to it
+    # with the hold
+    for hold, count in ((0.0, 0), (margin, 1)):
+        pt, grid, pairs, data, h = particle_set(np.array([[0.0, 0.045], [0.0, -0.2], [0.0, 0.09]]),
+                                                kind=[Kind.FLUID, Kind.WALL, Kind.FLUID], dx=dx,
+                                                face=np.array([[0.0, 0.0], [0.0, 0.2], [0.0, 0.0]]))
+        ops = stabilisers(pt, h, data.mass)
+        pt.set_by_pid("v", np.zeros((3, 2)))
+        pt.unknown.fill(1)   # inside the water: the whole shift, not its tangential part
+        assert ops.shift(pairs, 4.0, 0.01, 10.0, hold, 0.0, 0.0) == count
+        y = pt.get_by_pid("x")[0, 1]
+        if hold:
+            assert y == pytest.approx(margin, abs=1e-15)
+        else:
+            assert y < margin
 
 
 @pytest.mark.parametrize("normal, underside", [
